@@ -1,0 +1,365 @@
+"""``Go2Hal``: the Unitree Go2 over zenoh (zenoh-bridge-dds on the robot, or ``unilegs-emulate go2``).
+
+Design decisions, and why:
+
+* Joints are mapped by name, never by index: the description may list FL before FR (Isaac Gym / URDF order), the SDK
+  is FR, FL, RR, RL. All 12 ``GO2_MOTOR_NAMES`` must appear exactly once, or the constructor refuses.
+* Decoupled command rate: the robot expects a LowCmd every 2 ms, the policy runs at 50 Hz. ``write`` encodes and
+  publishes at once (lowest latency), and a background thread republishes the latest frame whenever nothing was
+  published for ``1 / cmd_rate_hz`` (default 500 Hz). The frame does not change between writes, so the encoded
+  bytes (CRC included) are reused.
+* What is published when: before ``enable()`` nothing (the robot may be under its own sport controller; we only
+  listen). From ``enable()`` until the first ``write`` the damping command (the SDK's "passive" entry). After
+  ``damp()`` only damping commands: kp = 0 and kd = ``damp_kd`` on the 12 motors, q = dq = tau = 0, forever, until
+  ``close()``. The choice of frame and its publication happen under one lock, so once ``damp()`` returns no
+  non-damping frame can follow.
+* Own watchdog while ACTIVE (the runtime has its own; this one works even if the runtime thread hangs): LowState older
+  than ``state_timeout_s``, or no ``write`` for ``command_timeout_s`` after the first one, switches to damping and is
+  recorded in ``stats["faults"]``.
+* Owner check: ``enable()`` listens on ``rt/lowcmd`` for ``owner_check_s`` and refuses if anyone else publishes there
+  (another controller, or the robot's sport service routed by the bridge). Our own samples carry a zenoh attachment
+  with a random session id and the monitor only accepts remote samples, so they are never mistaken for a foreign one.
+  The monitor keeps running while ACTIVE and counts foreign samples in ``stats["foreign_lowcmd"]``.
+* Frames that fail validation (size, encapsulation header, head, CRC) are dropped and counted by reason; ``read``
+  only ever returns a state decoded from a valid frame.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Sequence
+
+import numpy as np
+import zenoh
+
+from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
+from unilegs.hal.go2.messages import GO2_LEGS, GO2_MOTOR_NAMES, NUM_MOTORS, FrameError, LowCmd, LowState, Remote
+from unilegs.hal.go2.transport import ZenohOptions, open_session
+
+
+def sdk_index_map(joint_names: Sequence[str]) -> np.ndarray:
+    """``idx[i]`` = SDK motor slot of description joint ``i``; refuses unknown, duplicate or missing names."""
+    names = list(joint_names)
+    unknown = [n for n in names if n not in GO2_MOTOR_NAMES]
+    if unknown:
+        raise HalError(f"Go2 has no motor named {unknown}; expected names are {list(GO2_MOTOR_NAMES)}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    missing = [n for n in GO2_MOTOR_NAMES if n not in names]
+    if dup or missing:
+        raise HalError(f"the description must name each Go2 motor once: duplicated {dup}, missing {missing}")
+    return np.array([GO2_MOTOR_NAMES.index(n) for n in names], dtype=np.intp)
+
+
+class Go2Hal(HardwareInterface):
+    """The Go2 low-level interface: LowState in, LowCmd out, over zenoh."""
+
+    def __init__(
+        self,
+        joint_names: Sequence[str],
+        zenoh_options: ZenohOptions | None = None,
+        *,
+        cmd_rate_hz: float = 500.0,
+        state_timeout_s: float = 0.1,
+        connect_timeout_s: float = 3.0,
+        command_timeout_s: float | None = 0.5,
+        damp_kd: float = 3.0,
+        contact_threshold: float = 20.0,
+        owner_check_s: float = 0.2,
+        close_damp_s: float = 0.2,
+    ) -> None:
+        if cmd_rate_hz <= 0 or damp_kd <= 0:
+            raise ValueError("cmd_rate_hz and damp_kd must be positive")
+        self.joint_names = tuple(joint_names)
+        self._idx = sdk_index_map(self.joint_names)
+        legs = list(dict.fromkeys(n.split("_")[0] for n in self.joint_names))  # description leg order
+        self._foot_idx = np.array([GO2_LEGS.index(leg) for leg in legs], dtype=np.intp)
+        self.opts = zenoh_options or ZenohOptions()
+        self.cmd_period = 1.0 / cmd_rate_hz
+        self.state_timeout_s = state_timeout_s
+        self.connect_timeout_s = connect_timeout_s
+        self.command_timeout_s = command_timeout_s
+        self.damp_kd = float(damp_kd)
+        self.contact_threshold = contact_threshold
+        self.owner_check_s = owner_check_s
+        self.close_damp_s = close_damp_s
+        self.lifecycle = Lifecycle.UNCONFIGURED
+        self.session_id = os.urandom(16)  # tags our LowCmd samples (zenoh attachment)
+
+        self._state_lock = threading.Lock()
+        self._state: LowState | None = None
+        self._state_t = 0.0
+        self._seq = 0
+        self._first_state = threading.Event()
+        self._foreign_t = -1e9
+        self._stats: dict = self._fresh_stats()
+
+        self._cmd_lock = threading.Lock()  # guards the target frame and every put
+        self._target = LowCmd.go2()
+        self._payload: bytes | None = None  # what the republish thread sends; None = nothing
+        self._last_pub = 0.0
+        self._last_write: float | None = None
+
+        self._session: zenoh.Session | None = None
+        self._pub: zenoh.Publisher | None = None
+        self._subs: list = []
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @staticmethod
+    def _fresh_stats() -> dict:
+        return {
+            "frames": 0, "bad_size": 0, "bad_header": 0, "bad_head": 0, "bad_crc": 0, "last_bad_frame": "",
+            "published": 0, "foreign_lowcmd": 0, "faults": [],
+        }  # fmt: skip
+
+    # ---- HardwareInterface -------------------------------------------------------------------------------------
+
+    @property
+    def info(self) -> HalInfo:
+        return HalInfo(
+            name="go2",
+            joint_names=self.joint_names,
+            state_rate_hz=500.0,
+            notes={"lowstate_key": self.opts.lowstate_key, "lowcmd_key": self.opts.lowcmd_key,
+                   "cmd_rate_hz": 1.0 / self.cmd_period, "damp_kd": self.damp_kd},
+        )  # fmt: skip
+
+    @property
+    def stats(self) -> dict:
+        """Counters: valid frames, rejected frames by reason, published commands, foreign lowcmd samples, faults."""
+        with self._state_lock:
+            return {**self._stats, "faults": list(self._stats["faults"])}
+
+    def open(self) -> None:
+        if self.lifecycle is not Lifecycle.UNCONFIGURED:
+            raise HalStateError(f"open() needs UNCONFIGURED, the HAL is {self.lifecycle.value}")
+        try:
+            self._session = open_session(self.opts)
+        except ConnectionError as e:
+            raise HalError(str(e)) from e
+        s = self._session
+        self._subs = [
+            s.declare_subscriber(self.opts.lowstate_key, self._on_state),
+            s.declare_subscriber(self.opts.lowcmd_key, self._on_lowcmd, allowed_origin=zenoh.Locality.REMOTE),
+        ]
+        self._pub = s.declare_publisher(
+            self.opts.lowcmd_key,
+            congestion_control=zenoh.CongestionControl.DROP,  # a late command is worthless; never block the loop
+            priority=zenoh.Priority.REAL_TIME,
+            express=True,  # no batching
+        )
+        if not self._first_state.wait(self.connect_timeout_s):
+            msg = self._no_state_message()
+            self._shutdown_session()
+            raise HalError(msg)
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._republish_loop, name="go2-lowcmd", daemon=True)
+        self._thread.start()
+        self.lifecycle = Lifecycle.INACTIVE
+
+    def read(self) -> RobotState | None:
+        with self._state_lock:
+            st, t, seq = self._state, self._state_t, self._seq
+        if st is None:
+            return None
+        idx = self._idx
+        return RobotState(
+            timestamp=t,
+            q=st.q[idx].astype(np.float64),
+            dq=st.dq[idx].astype(np.float64),
+            tau_est=st.tau_est[idx].astype(np.float64),
+            quat=st.quaternion.astype(np.float64),
+            gyro=st.gyroscope.astype(np.float64),
+            accel=st.accelerometer.astype(np.float64),
+            foot_contact=st.foot_force[self._foot_idx] > self.contact_threshold,
+            seq=seq,
+        )
+
+    @property
+    def remote(self) -> Remote | None:
+        """The wireless remote from the latest valid LowState (None before the first)."""
+        with self._state_lock:
+            st = self._state
+        return None if st is None else st.remote
+
+    def enable(self) -> None:
+        if self.lifecycle is not Lifecycle.INACTIVE:
+            raise HalStateError(f"enable() needs INACTIVE, the HAL is {self.lifecycle.value}")
+        start = time.monotonic()
+        time.sleep(self.owner_check_s)
+        with self._state_lock:
+            foreign_t, state_t = self._foreign_t, self._state_t
+        if foreign_t >= start - self.owner_check_s:
+            raise HalError(
+                f"another process is publishing {self.opts.lowcmd_key} (a sample arrived in the last "
+                f"{2 * self.owner_check_s:.1f} s); close it first (another controller, or the robot's sport mode "
+                "routed by the bridge: release it with the motion switcher) and enable again"
+            )
+        age = time.monotonic() - state_t
+        if self.state_timeout_s is not None and age > self.state_timeout_s:
+            raise HalError(
+                f"LowState on {self.opts.lowstate_key} is stale ({age * 1e3:.0f} ms old, limit "
+                f"{self.state_timeout_s * 1e3:.0f} ms); refusing to enable"
+            )
+        with self._cmd_lock:
+            self._set_damping_frame()
+            self._last_write = None
+            self.lifecycle = Lifecycle.ACTIVE
+            self._publish()
+
+    def write(self, cmd: JointCommand) -> None:
+        if self.lifecycle is Lifecycle.DAMPING:
+            return
+        if self.lifecycle is not Lifecycle.ACTIVE:
+            raise HalStateError(f"write() needs ACTIVE, the HAL is {self.lifecycle.value}")
+        n = len(self.joint_names)
+        fields = (cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau_ff)
+        if any(np.shape(a) != (n,) for a in fields):
+            raise HalError(f"JointCommand fields must have shape ({n},), got {[np.shape(a) for a in fields]}")
+        if not cmd.is_finite() or np.any(cmd.kp < 0) or np.any(cmd.kd < 0):
+            self._fault("write() got a non-finite command or negative gains")
+            raise HalError("refused a non-finite command or negative gains; the HAL is now damping")
+        with self._cmd_lock:
+            if self.lifecycle is not Lifecycle.ACTIVE:  # damped by the watchdog meanwhile
+                return
+            t, i = self._target, self._idx
+            t.q[i], t.dq[i], t.kp[i], t.kd[i], t.tau[i] = cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau_ff
+            self._payload = t.encode()
+            self._last_write = time.monotonic()
+            self._publish()
+
+    def damp(self) -> None:
+        try:
+            with self._cmd_lock:
+                if self.lifecycle in (Lifecycle.UNCONFIGURED, Lifecycle.FINALIZED) or self._pub is None:
+                    return
+                self._set_damping_frame()
+                self.lifecycle = Lifecycle.DAMPING
+                self._publish()
+        except Exception as e:  # damp must never raise
+            with self._state_lock:
+                self._stats["faults"].append(f"damp: {e!r}")
+
+    def close(self) -> None:
+        if self.lifecycle is Lifecycle.FINALIZED:
+            return
+        if self._session is not None:
+            if self.lifecycle in (Lifecycle.ACTIVE, Lifecycle.DAMPING):
+                self.damp()
+                time.sleep(self.close_damp_s)  # the republish thread keeps damping meanwhile
+            self._stop.set()
+            if self._thread is not None:
+                self._thread.join(timeout=1.0)
+            self._shutdown_session()
+        self.lifecycle = Lifecycle.FINALIZED
+
+    # ---- internals ---------------------------------------------------------------------------------------------
+
+    def _set_damping_frame(self) -> None:
+        """Target := kp 0, kd damp_kd, q dq tau 0 on the 12 motors (caller holds _cmd_lock)."""
+        t = self._target
+        for a in (t.q, t.dq, t.kp, t.tau):
+            a[:] = 0.0
+        t.kd[:] = 0.0
+        t.kd[:NUM_MOTORS] = self.damp_kd
+        self._payload = t.encode()
+
+    def _publish(self) -> None:
+        """Put the current payload (caller holds _cmd_lock)."""
+        if self._payload is None or self._pub is None:
+            return
+        self._pub.put(self._payload, attachment=self.session_id)
+        self._last_pub = time.monotonic()
+        self._stats["published"] += 1
+
+    def _republish_loop(self) -> None:
+        """Publish the latest frame on a fixed 1/cmd_rate_hz grid (drift-free), unless write() just did."""
+        deadline = time.monotonic()
+        while True:
+            deadline += self.cmd_period
+            now = time.monotonic()
+            if now - deadline > self.cmd_period:  # fell behind (GIL, load): resynchronise, never burst
+                deadline = now
+            if self._stop.wait(max(deadline - now, 0.0)):
+                return
+            now = time.monotonic()
+            self._watchdog(now)
+            with self._cmd_lock:
+                live = self.lifecycle in (Lifecycle.ACTIVE, Lifecycle.DAMPING) and self._payload is not None
+                if live and now - self._last_pub >= 0.5 * self.cmd_period:
+                    try:
+                        self._publish()
+                    except Exception as e:
+                        self._stats["faults"].append(f"publish: {e!r}")
+
+    def _watchdog(self, now: float) -> None:
+        if self.lifecycle is not Lifecycle.ACTIVE:
+            return
+        with self._state_lock:
+            state_age = now - self._state_t
+        last_write = self._last_write
+        if self.state_timeout_s is not None and state_age > self.state_timeout_s:
+            self._fault(f"LowState stale for {state_age * 1e3:.0f} ms")
+        elif self.command_timeout_s is not None and last_write is not None and now - last_write > self.command_timeout_s:
+            self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
+
+    def _fault(self, why: str) -> None:
+        with self._state_lock:
+            self._stats["faults"].append(why)
+        self.damp()
+
+    def _on_state(self, sample: zenoh.Sample) -> None:
+        t = time.monotonic()
+        try:
+            st = LowState.decode(sample.payload.to_bytes())
+        except FrameError as e:
+            with self._state_lock:
+                self._stats[f"bad_{e.reason}"] += 1
+                self._stats["last_bad_frame"] = str(e)
+            return
+        with self._state_lock:
+            self._state, self._state_t = st, t
+            self._seq += 1
+            self._stats["frames"] += 1
+        self._first_state.set()
+
+    def _on_lowcmd(self, sample: zenoh.Sample) -> None:
+        att = sample.attachment
+        if att is not None and att.to_bytes() == self.session_id:
+            return
+        with self._state_lock:
+            self._foreign_t = time.monotonic()
+            self._stats["foreign_lowcmd"] += 1
+
+    def _no_state_message(self) -> str:
+        key, st = self.opts.lowstate_key, self.stats
+        bad = {k: st[k] for k in ("bad_size", "bad_header", "bad_head", "bad_crc") if st[k]}
+        scope = f" --scope {self.opts.prefix}" if self.opts.prefix else ""
+        prefix = f", prefix={self.opts.prefix!r}" if self.opts.prefix else ""
+        why = f"; frames did arrive but were rejected {bad} (last: {st['last_bad_frame']})" if bad else ""
+        return (
+            f"no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s "
+            f"({self.opts.describe()}){why}. For a local test start the emulator: `unilegs-emulate go2` "
+            f"(it serves tcp/127.0.0.1:{self.opts.port}). For the robot run zenoh-bridge-dds on it "
+            f"(`zenoh-bridge-dds -d 0{scope} -l tcp/0.0.0.0:{self.opts.port} --no-multicast-scouting`) and connect "
+            f"with ZenohOptions(connect=('tcp/<robot-ip>:{self.opts.port}',){prefix})"
+        )
+
+    def _shutdown_session(self) -> None:
+        with self._cmd_lock:
+            pub, self._pub = self._pub, None
+        for ent in [*self._subs, pub]:
+            try:
+                if ent is not None:
+                    ent.undeclare()
+            except Exception:
+                pass
+        self._subs = []
+        if self._session is not None:
+            try:
+                self._session.close()
+            except Exception:
+                pass
+        self._session = None

@@ -1,0 +1,258 @@
+"""The MuJoCo backend: a simulated robot behind the same HAL as the real one.
+
+The model comes from the robot description (``unilegs.mjcf.build_model``) or from MuJoCo Menagerie
+(``model="menagerie"``), joints mapped by name. Like a motor driver, the latest ``JointCommand`` is applied as PD at
+every physics step (200 Hz), not once per policy tick.
+
+Two clocks:
+
+* **real time** (default): physics runs in its own thread on absolute deadlines; ``read()`` returns the latest state.
+* **lockstep** (tests, evaluation): nothing runs by itself; ``clock.sleep_until(t)`` advances physics to ``t``, so a
+  run is deterministic and as fast as the CPU allows.
+
+``SimRobot`` is the physics part alone (model, data, PD, state extraction); the Go2 emulator reuses it.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from unilegs.contract import pd_torque
+from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
+from unilegs.mjcf import HeightField, build_model, home_qpos, load_menagerie_model
+from unilegs.robot import RobotDescription
+
+TOUCH_THRESHOLD_N = 1.0
+
+
+class SimRobot:
+    """A MuJoCo robot with description-ordered joint access and a motor-driver PD."""
+
+    def __init__(self, desc: RobotDescription, model: str = "builtin", terrain: HeightField | None = None) -> None:
+        self.desc = desc
+        if model == "builtin":
+            self.model, joint_names = build_model(desc, terrain), list(desc.joint_names)
+        elif model == "menagerie":
+            self.model, joint_names = load_menagerie_model(desc)
+        else:
+            raise ValueError(f"unknown model source {model!r}: use 'builtin' or 'menagerie'")
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.joint_names = joint_names
+        self.qadr = np.array([m.joint(n).qposadr[0] for n in joint_names])
+        self.vadr = np.array([m.joint(n).dofadr[0] for n in joint_names])
+        self.act = np.array([m.actuator(n).id for n in desc.joint_names])
+        self.torque_limit = desc.torque_limit
+        self._sensor = {name: self._sensor_slice(name) for name in ("imu_quat", "imu_gyro", "imu_acc")}
+        touch = [f"{leg.name}_foot_touch" for leg in desc.legs]
+        self._touch = [self._sensor_slice(t) for t in touch] if all(self._has_sensor(t) for t in touch) else None
+        self.command = JointCommand.damping(desc.num_joints, 0.0)  # motors off: zero gains
+        self.tau = np.zeros(desc.num_joints)
+        self.reset()
+
+    def _has_sensor(self, name: str) -> bool:
+        return mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name) >= 0
+
+    def _sensor_slice(self, name: str) -> slice:
+        s = self.model.sensor(name)
+        return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
+
+    def reset(self, qpos: np.ndarray | None = None) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = home_qpos(self.desc, self.model, self.joint_names) if qpos is None else qpos
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def dt(self) -> float:
+        return float(self.model.opt.timestep)
+
+    def step(self) -> None:
+        """One physics step with the PD of the latest command evaluated on the current state."""
+        c = self.command
+        q, dq = self.data.qpos[self.qadr], self.data.qvel[self.vadr]
+        self.tau = pd_torque(c.q, q, dq, c.kp, c.kd, self.torque_limit, c.dq, c.tau_ff)
+        self.data.ctrl[self.act] = self.tau
+        mujoco.mj_step(self.model, self.data)
+
+    def state(self, seq: int = 0, timestamp: float | None = None) -> RobotState:
+        d = self.data
+        contact = None
+        if self._touch is not None:
+            contact = np.array([d.sensordata[s][0] > TOUCH_THRESHOLD_N for s in self._touch])
+        return RobotState(
+            timestamp=self.time if timestamp is None else timestamp,
+            q=d.qpos[self.qadr].copy(), dq=d.qvel[self.vadr].copy(), tau_est=self.tau.copy(),
+            quat=d.sensordata[self._sensor["imu_quat"]].copy(), gyro=d.sensordata[self._sensor["imu_gyro"]].copy(),
+            accel=d.sensordata[self._sensor["imu_acc"]].copy(), foot_contact=contact, seq=seq,
+        )
+
+    @property
+    def base_height(self) -> float:
+        return float(self.data.qpos[2])
+
+
+@dataclass
+class SimFaults:
+    """Faults a test can switch on to prove the runtime's watchdogs (a real robot produces them by itself)."""
+
+    freeze_state: bool = False   # state stops updating (a dead link)
+    nan_state: bool = False      # the next states carry NaN joint positions
+
+
+class SimClock:
+    """Lockstep clock: sleeping advances the simulation, so time is simulated time."""
+
+    def __init__(self, hal: SimHal) -> None:
+        self.hal = hal
+
+    def now(self) -> float:
+        return self.hal.robot.time
+
+    def sleep_until(self, t: float) -> None:
+        self.hal.advance_to(t)
+
+
+class SimHal(HardwareInterface):
+    """MuJoCo backend. ``realtime=False`` selects lockstep; ``viewer=True`` opens a passive viewer if a display exists."""
+
+    def __init__(self, desc: RobotDescription, model: str = "builtin", realtime: bool = True, viewer: bool = False,
+                 terrain: HeightField | None = None) -> None:
+        self.desc = desc
+        self.robot = SimRobot(desc, model, terrain)
+        self.realtime = realtime
+        self.want_viewer = viewer
+        self.faults = SimFaults()
+        self.lifecycle = Lifecycle.UNCONFIGURED
+        self._lock = threading.Lock()
+        self._state: RobotState | None = None
+        self._seq = 0
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._viewer = None
+        self._t0 = 0.0
+        self.clock = SimClock(self) if not realtime else None
+
+    @property
+    def info(self) -> HalInfo:
+        return HalInfo(name=f"sim:{self.desc.name}", joint_names=self.desc.joint_names,
+                       state_rate_hz=1.0 / self.robot.dt, notes={"realtime": self.realtime})
+
+    # ---- lifecycle ----------------------------------------------------------------------------------------------
+    def open(self) -> None:
+        if self.lifecycle is not Lifecycle.UNCONFIGURED:
+            raise HalStateError(f"open() in state {self.lifecycle.value}")
+        self._publish()
+        if self.want_viewer:
+            self._open_viewer()
+        self.lifecycle = Lifecycle.INACTIVE
+        if self.realtime:
+            self._t0 = time.monotonic() - self.robot.time
+            self._thread = threading.Thread(target=self._physics_loop, name="unilegs-sim-physics", daemon=True)
+            self._thread.start()
+
+    def enable(self) -> None:
+        if self.lifecycle is not Lifecycle.INACTIVE:
+            raise HalStateError(f"enable() in state {self.lifecycle.value}")
+        self.lifecycle = Lifecycle.ACTIVE
+
+    def write(self, cmd: JointCommand) -> None:
+        if self.lifecycle is Lifecycle.DAMPING:
+            return  # damping latches: only close() leaves it
+        if self.lifecycle is not Lifecycle.ACTIVE:
+            raise HalStateError(f"write() in state {self.lifecycle.value}: call enable() first")
+        if not cmd.is_finite():
+            self.damp()
+            raise HalError("non-finite joint command refused; motors damped")
+        with self._lock:
+            self.robot.command = cmd
+
+    def damp(self) -> None:
+        with self._lock:
+            self.robot.command = JointCommand.damping(self.desc.num_joints, self.desc.damp_kd)
+        if self.lifecycle is not Lifecycle.FINALIZED:
+            self.lifecycle = Lifecycle.DAMPING
+
+    def close(self) -> None:
+        if self.lifecycle is Lifecycle.FINALIZED:
+            return
+        self.damp()
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2.0)
+        if self._viewer is not None:
+            self._viewer.close()
+        self.lifecycle = Lifecycle.FINALIZED
+
+    # ---- state ----------------------------------------------------------------------------------------------------
+    def read(self) -> RobotState | None:
+        with self._lock:
+            return self._state
+
+    def _publish(self) -> None:
+        """Snapshot the state for ``read()`` (under the lock held by the caller or not needed in lockstep)."""
+        if self.faults.freeze_state:
+            return
+        self._seq += 1
+        stamp = None if not self.realtime else self._t0 + self.robot.time
+        state = self.robot.state(self._seq, stamp)
+        if self.faults.nan_state:
+            state.q[:] = np.nan
+        self._state = state
+
+    # ---- physics --------------------------------------------------------------------------------------------------
+    def advance_to(self, t: float) -> None:
+        """Lockstep: step physics until simulated time reaches ``t``."""
+        while self.robot.time + 0.5 * self.robot.dt < t:
+            with self._lock:
+                self.robot.step()
+                self._publish()
+            self._sync_viewer()
+
+    def _physics_loop(self) -> None:
+        dt = self.robot.dt
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            with self._lock:
+                self.robot.step()
+                self._publish()
+            self._sync_viewer()
+            next_t += dt
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            elif delay < -0.1:  # fell far behind (debugger, suspend): resynchronise instead of racing
+                next_t = time.monotonic()
+
+    # ---- viewer ---------------------------------------------------------------------------------------------------
+    def _open_viewer(self) -> None:
+        import os
+
+        if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+            print("unilegs: no display found; running headless (the viewer needs DISPLAY)")
+            return
+        try:
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(self.robot.model, self.robot.data)
+        except Exception as e:  # a broken GL stack must not stop a run
+            print(f"unilegs: viewer unavailable ({e}); running headless")
+            self._viewer = None
+        self._last_sync = 0.0
+
+    def _sync_viewer(self) -> None:
+        if self._viewer is None:
+            return
+        now = time.monotonic()
+        if now - self._last_sync > 1 / 60:
+            with self._lock:
+                self._viewer.sync()
+            self._last_sync = now

@@ -1,0 +1,147 @@
+"""``unilegs-run``: run a policy (or the stand controller) on a simulated or real robot through the HAL.
+
+    unilegs-run --hal sim                      # simulated Go2, headless, real time, until Ctrl-C
+    unilegs-run --hal sim --robot a1 --duration 10 --cmd 0.5,0,0 --record run.mcap
+    unilegs-run --hal go2 --policy student_go2.onnx   # a real Go2 (or `unilegs-emulate go2`) over zenoh
+
+Order of operations: load the robot description -> load and check the policy against it -> open the HAL (state only)
+-> wait for state -> enable motors -> loop. A policy that does not fit the robot is refused before the HAL is opened.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from importlib import resources
+from pathlib import Path
+
+from unilegs.contract import ContractError
+from unilegs.robot import DescriptionError, load_robot
+from unilegs.runtime.loop import ControlLoop, LoopConfig, StartupError
+from unilegs.runtime.operator import CombinedInput, FixedCommand, KeyboardCommand, ZenohCommand, parse_cmd
+from unilegs.runtime.safety import SafetyConfig
+
+EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT = 0, 2, 3, 4
+
+
+def shipped_policy(robot: str) -> Path | None:
+    """The student exported for ``robot`` that ships with the package, if any."""
+    p = resources.files("unilegs.configs").joinpath("policies", f"student_{robot}.onnx")
+    return Path(str(p)) if p.is_file() else None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="unilegs-run", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--hal", choices=["sim", "go2"], default="sim", help="hardware backend (default: sim)")
+    p.add_argument("--robot", default="go2", help="robot description name or .toml path (default: go2)")
+    p.add_argument("--policy", help="exported ONNX policy (default: the shipped student for the robot, if any)")
+    p.add_argument("--no-policy", action="store_true", help="run the stand controller only")
+    p.add_argument("--cmd", default="0,0,0", help="fixed velocity command vx,vy,wz (default 0,0,0)")
+    p.add_argument("--keyboard", action="store_true", help="teleoperate from this terminal")
+    p.add_argument("--zenoh-cmd", action="store_true", help="also take velocity commands from zenoh key unilegs/cmd_vel")
+    p.add_argument("--duration", type=float, help="seconds to run, then damp and exit (default: until Ctrl-C)")
+    p.add_argument("--rate", type=float, help="control rate in Hz (default: the policy's)")
+    p.add_argument("--record", help="write an MCAP recording of the run to this path")
+    p.add_argument("--manual", action="store_true",
+                   help="wait for operator stand/walk requests instead of stepping through them (default for go2)")
+    p.add_argument("--max-tilt", type=float, default=60.0, help="tilt cut-off in degrees (default 60)")
+    p.add_argument("--stale-ms", type=float, default=100.0, help="stale-state watchdog in ms (default 100)")
+    sim = p.add_argument_group("sim backend")
+    sim.add_argument("--model", choices=["builtin", "menagerie"], default="builtin",
+                     help="MuJoCo model: built from the description, or MuJoCo Menagerie's")
+    sim.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
+    sim.add_argument("--lockstep", action="store_true", help="simulated time, as fast as possible (no real time)")
+    go2 = p.add_argument_group("go2 backend (zenoh)")
+    go2.add_argument("--connect", action="append", default=[], help="zenoh endpoint to connect to, e.g. tcp/192.168.123.18:7447")
+    go2.add_argument("--listen", action="append", default=[], help="zenoh endpoint to listen on (default loopback)")
+    go2.add_argument("--key-prefix", default="", help="zenoh-bridge-dds scope, e.g. go2 -> go2/rt/lowstate")
+    go2.add_argument("--zenoh-config", help="zenoh JSON5 config file (TLS, access control); flags apply over it")
+    return p
+
+
+def make_hal(args: argparse.Namespace, desc):
+    if args.hal == "sim":
+        from unilegs.hal.sim import SimHal
+
+        return SimHal(desc, model=args.model, realtime=not args.lockstep, viewer=args.viewer)
+    from unilegs.hal.go2.backend import Go2Hal
+
+    return Go2Hal(list(desc.joint_names), connect=args.connect, listen=args.listen, key_prefix=args.key_prefix,
+                  config_file=args.zenoh_config, damp_kd=desc.damp_kd)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        desc = load_robot(args.robot)
+        velocity = parse_cmd(args.cmd)
+    except (DescriptionError, ValueError) as e:
+        print(f"unilegs-run: {e}", file=sys.stderr)
+        return EXIT_USAGE
+
+    policy = None
+    policy_path = None if args.no_policy else (args.policy or shipped_policy(desc.name))
+    if policy_path is None:
+        print("unilegs-run: no trained policy ships for this robot yet and none was given (--policy FILE.onnx); "
+              "running the stand controller only")
+    else:
+        from unilegs.runtime.policy import OnnxPolicy
+
+        try:
+            policy = OnnxPolicy.load(policy_path, desc)
+        except ContractError as e:
+            print(f"unilegs-run: refusing policy {policy_path}: {e}", file=sys.stderr)
+            return EXIT_REFUSED
+        print(f"unilegs-run: policy {policy_path} ({policy.meta.get('robot')}, {policy.obs_size} obs)")
+
+    try:
+        hal = make_hal(args, desc)
+    except (DescriptionError, ValueError) as e:
+        print(f"unilegs-run: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=args.stale_ms / 1e3)
+    config = LoopConfig(rate_hz=args.rate, duration_s=args.duration, auto=not (args.manual or args.hal == "go2"),
+                        safety=safety)
+    recorder = None
+    try:
+        hal.open()
+    except Exception as e:  # HalError with the key it waited for and how to start the other end
+        print(f"unilegs-run: cannot open the {args.hal} backend: {e}", file=sys.stderr)
+        hal.close()
+        return EXIT_REFUSED
+    sources = [FixedCommand(velocity)]
+    clock = getattr(hal, "clock", None)
+    try:
+        if args.keyboard:
+            sources.insert(0, KeyboardCommand(desc.command_ranges))
+        if args.zenoh_cmd:
+            from unilegs.runtime.clock import RealClock
+
+            sources.insert(0, ZenohCommand((clock or RealClock()).now, timeout_s=safety.command_timeout_s))
+        if hasattr(hal, "operator_input"):
+            sources.insert(0, hal.operator_input())  # e.g. the Go2 wireless remote
+        if args.record:
+            from unilegs.runtime.telemetry import McapRecorder
+
+            recorder = McapRecorder(args.record, {"robot": desc.name, "hal": args.hal,
+                                                  "policy": str(policy_path or "")})
+        loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, recorder)
+        stats = loop.run()
+    except StartupError as e:
+        print(f"unilegs-run: {e}", file=sys.stderr)
+        return EXIT_REFUSED
+    finally:
+        hal.close()
+        for s in sources:
+            s.close()
+        if recorder is not None:
+            recorder.close()
+    print(stats.summary(dict(loop.safety.counts)))
+    if recorder is not None:
+        print(f"  recording       {args.record}")
+    return EXIT_FAULT if loop.fault is not None and loop.fault.kind != "operator" else EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,303 @@
+"""The fixed-rate control loop and its state machine.
+
+    PASSIVE --stand--> STAND --walk--> WALK
+       \\                 \\              \\
+        +-----------------+--------------+--> DAMP  (any fault or operator stop, from any state; latched)
+
+* PASSIVE: kp = 0, small kd; the motors only brake. Targets follow the measured pose.
+* STAND: a ramp from the pose measured on entry to the default pose over ``stand_s`` (2 s), stand gains.
+* WALK: the policy; observation from the shared contract, H-frame history, action mapping, policy gains.
+* DAMP: kp = 0, kd > 0 through ``hal.damp()``; nothing leaves it but the end of the run.
+
+Each tick: wait for the absolute deadline (no drift) -> read state -> watchdogs -> operator input -> command for the
+mode -> safety limits -> write -> record. Any exception inside a tick becomes a fault, so a robot-facing error always
+ends in damping, never in an uncaught exception with the motors holding their last command.
+"""
+
+from __future__ import annotations
+
+import enum
+import gc
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from unilegs.contract import ActionMapping, ObservationHistory, ObservationLayout, observation_frame
+from unilegs.hal.base import HardwareInterface, JointCommand, RobotState
+from unilegs.robot import RobotDescription
+from unilegs.runtime.operator import DAMP, QUIT, STAND, WALK, FixedCommand, OperatorInput
+from unilegs.runtime.safety import Fault, SafetyConfig, SafetyFilter
+from unilegs.runtime.telemetry import McapRecorder, RunStats
+
+
+class Mode(enum.Enum):
+    PASSIVE = "PASSIVE"
+    STAND = "STAND"
+    WALK = "WALK"
+    DAMP = "DAMP"
+
+
+@dataclass
+class LoopConfig:
+    """How the loop runs; every field has a safe default."""
+
+    rate_hz: float | None = None
+    """Control rate; default: the policy's ``control_hz`` (else the robot's)."""
+    duration_s: float | None = None
+    """Stop (and damp) after this long; None runs until the operator quits."""
+    auto: bool = True
+    """Go PASSIVE -> STAND -> WALK by itself (sim); False waits for operator events (a real robot)."""
+    passive_s: float = 1.0
+    """With ``auto``: time in PASSIVE before standing up."""
+    stand_s: float = 2.0
+    """Duration of the stand-up ramp."""
+    walk_after_s: float = 0.5
+    """With ``auto``: hold the stand this long after the ramp before walking."""
+    passive_kd: float = 0.5
+    startup_timeout_s: float = 3.0
+    """Wait at most this long for the first state before refusing to start."""
+    exit_after_damp_s: float | None = None
+    """End the run this long after entering DAMP (None: keep damping until the duration ends / operator quits)."""
+    safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+
+class StartupError(RuntimeError):
+    """The loop could not start (no state from the robot); no motor was enabled."""
+
+
+class ControlLoop:
+    """Runs one robot with one (optional) policy through a HAL."""
+
+    def __init__(self, hal: HardwareInterface, desc: RobotDescription, policy=None, operator=None, clock=None,
+                 config: LoopConfig | None = None, recorder: McapRecorder | None = None, log=print) -> None:
+        from unilegs.runtime.clock import RealClock
+
+        self.hal, self.desc, self.policy = hal, desc, policy
+        self.operator = operator or FixedCommand()
+        self.clock = clock or RealClock()
+        self.cfg = config or LoopConfig()
+        self.recorder, self.log = recorder, log
+        rate = self.cfg.rate_hz or (policy.meta["control_hz"] if policy is not None else desc.control_hz)
+        self.period = 1.0 / float(rate)
+        self.safety = SafetyFilter(desc, self.cfg.safety)
+        self.overrun_s = self.cfg.safety.overrun_s if self.cfg.safety.overrun_s is not None else 2.5 * self.period
+        self.mapping = ActionMapping.from_robot(desc)
+        self.layout = ObservationLayout(desc.num_joints)
+        self.scale = self.layout.scale_vector()
+        self.history = ObservationHistory(1, self.layout)
+        self.kp_walk = np.full(desc.num_joints, policy.meta["kp"] if policy is not None else desc.kp)
+        self.kd_walk = np.full(desc.num_joints, policy.meta["kd"] if policy is not None else desc.kd)
+        lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
+        hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])
+        self.cmd_lo, self.cmd_hi = lo, hi
+        self.stats = RunStats(period=self.period)
+        self.mode = Mode.PASSIVE
+        self.fault: Fault | None = None
+        self._mode_since = 0.0
+        self._stand_from: np.ndarray | None = None
+        self._prev_target: np.ndarray | None = None
+        self._prev_action = np.zeros(desc.num_joints)
+        self._last_seq, self._last_fresh = -1, 0.0
+        self._quit = False
+
+    # ---- mode changes ---------------------------------------------------------------------------------------------
+    def _enter(self, mode: Mode, now: float, state: RobotState | None = None) -> None:
+        if mode is self.mode:
+            return
+        self.stats.transitions.append((now - self.stats.start, self.mode.value, mode.value))
+        self.log(f"unilegs: {self.mode.value} -> {mode.value}")
+        if self.recorder:
+            self.recorder.event(now, "transition", f"{self.mode.value}->{mode.value}")
+        self.mode, self._mode_since = mode, now
+        if mode is Mode.STAND and state is not None:
+            self._stand_from = state.q.copy()
+            self._prev_target = state.q.copy()
+        if mode is Mode.WALK and state is not None:
+            self._prev_action = self.mapping.to_action(self._prev_target if self._prev_target is not None else state.q)
+            self._walk_started = False
+        if mode is Mode.DAMP:
+            self.hal.damp()
+
+    def trigger_fault(self, fault: Fault, now: float) -> None:
+        """Record a fault and latch DAMP (idempotent after the first)."""
+        if self.fault is None:
+            self.fault = fault
+        self.stats.faults.append((now - self.stats.start, str(fault)))
+        self.log(f"unilegs: FAULT {fault} -> DAMP")
+        if self.recorder:
+            self.recorder.event(now, "fault", str(fault))
+        self._enter(Mode.DAMP, now)
+
+    # ---- the loop -------------------------------------------------------------------------------------------------
+    def start(self) -> RobotState:
+        """Wait for the first state, then enable the motors in PASSIVE."""
+        t_end = time.monotonic() + self.cfg.startup_timeout_s
+        state = self.hal.read()
+        while state is None and time.monotonic() < t_end:
+            if hasattr(self.clock, "hal"):  # lockstep: time only moves when we advance it
+                self.clock.sleep_until(self.clock.now() + 0.005)
+            else:
+                time.sleep(0.005)
+            state = self.hal.read()
+        if state is None:
+            raise StartupError(f"no state from {self.hal.info.name} within {self.cfg.startup_timeout_s:.1f} s; "
+                               "motors were not enabled")
+        self.hal.enable()
+        now = self.clock.now()
+        self.stats.start = self._mode_since = now
+        self._last_seq, self._last_fresh = state.seq, now
+        self._prev_target = state.q.copy()
+        if self.recorder:
+            self.recorder.event(now, "transition", "->PASSIVE")
+        return state
+
+    def run(self) -> RunStats:
+        self.start()
+        gc.freeze()  # everything allocated so far is permanent: later collections stay short
+        deadline = self.clock.now()
+        t_stop = None if self.cfg.duration_s is None else deadline + self.cfg.duration_s
+        try:
+            while not self._quit:
+                self.clock.sleep_until(deadline)
+                now = self.clock.now()
+                if t_stop is not None and now >= t_stop - 1e-9:
+                    break
+                if self._damp_expired(now):
+                    break
+                t0 = time.perf_counter()
+                late = max(0.0, now - deadline)
+                self.stats.late.append(late)
+                self._tick(now, late)
+                compute = time.perf_counter() - t0
+                self.stats.compute.append(compute)
+                deadline += self.period
+                if self.clock.now() > deadline:
+                    self.stats.missed += 1
+        except KeyboardInterrupt:
+            self.stats.notes.append("stopped by Ctrl-C")
+        finally:
+            now = self.clock.now()
+            if self.mode is not Mode.DAMP:
+                self._enter(Mode.DAMP, now)
+            self.stats.end = now
+        return self.stats
+
+    def _damp_expired(self, now: float) -> bool:
+        return (self.mode is Mode.DAMP and self.cfg.exit_after_damp_s is not None
+                and now - self._mode_since >= self.cfg.exit_after_damp_s)
+
+    def _tick(self, now: float, late: float) -> None:
+        try:
+            self._tick_inner(now, late)
+        except Exception as e:  # every robot-facing error ends in damping
+            self.trigger_fault(Fault("exception", f"{type(e).__name__}: {e}"), now)
+
+    def _tick_inner(self, now: float, late: float) -> None:
+        if late > self.overrun_s and self.mode is not Mode.DAMP:
+            self.trigger_fault(Fault("overrun", f"tick started {late * 1e3:.1f} ms late "
+                                                f"(limit {self.overrun_s * 1e3:.1f} ms)"), now)
+        state = self.hal.read()
+        op = self.operator.poll(now)
+        self._handle_events(op, now, state)
+        if self.mode is Mode.DAMP:
+            self._record(now, late, state, op, None, None)
+            return
+        fault = self._watchdogs(state, now)
+        if fault is not None:
+            self.trigger_fault(fault, now)
+            self._record(now, late, state, op, None, None)
+            return
+        self._auto_transitions(now, state)
+        cmd, action = self._command(state, op, now)
+        if self.mode is Mode.DAMP:  # the policy itself faulted
+            self._record(now, late, state, op, None, None)
+            return
+        self.hal.write(cmd)
+        self._record(now, late, state, op, cmd, action)
+
+    def _handle_events(self, op: OperatorInput, now: float, state: RobotState | None) -> None:
+        for ev in op.events:
+            if ev == DAMP:
+                self.trigger_fault(Fault("operator", "damp requested"), now)
+            elif ev == QUIT:
+                self._quit = True
+            elif ev == STAND and self.mode is Mode.PASSIVE and state is not None:
+                self._enter(Mode.STAND, now, state)
+            elif ev == WALK and self.mode is Mode.STAND:
+                self._start_walk(now, state)
+            elif ev == STAND and self.mode is Mode.WALK and state is not None:
+                self._enter(Mode.STAND, now, state)
+
+    def _start_walk(self, now: float, state: RobotState | None) -> None:
+        if self.policy is None:
+            if "no policy" not in " ".join(self.stats.notes):
+                self.stats.notes.append("walk requested but no policy is loaded: holding the stand")
+                self.log("unilegs: no policy loaded (pass --policy FILE.onnx); holding the stand")
+            return
+        self._enter(Mode.WALK, now, state)
+
+    def _auto_transitions(self, now: float, state: RobotState) -> None:
+        if not self.cfg.auto:
+            return
+        since = now - self._mode_since
+        if self.mode is Mode.PASSIVE and since >= self.cfg.passive_s:
+            self._enter(Mode.STAND, now, state)
+        elif self.mode is Mode.STAND and since >= self.cfg.stand_s + self.cfg.walk_after_s:
+            self._start_walk(now, state)
+
+    def _watchdogs(self, state: RobotState | None, now: float) -> Fault | None:
+        if state is not None and state.seq != self._last_seq:
+            self._last_seq, self._last_fresh = state.seq, now
+        elif now - self._last_fresh > self.cfg.safety.stale_state_s:
+            return Fault("stale_state", f"no fresh state for {(now - self._last_fresh) * 1e3:.0f} ms "
+                                        f"(limit {self.cfg.safety.stale_state_s * 1e3:.0f} ms)")
+        if state is None:
+            return None
+        return self.safety.check_state(state, check_tilt=self.mode in (Mode.STAND, Mode.WALK))
+
+    def _command(self, state: RobotState, op: OperatorInput, now: float) -> tuple[JointCommand, np.ndarray | None]:
+        n = self.desc.num_joints
+        zeros = np.zeros(n)
+        action = None
+        if self.mode is Mode.PASSIVE:
+            self._prev_target = state.q.copy()
+            return JointCommand(q=state.q.copy(), dq=zeros, kp=zeros.copy(), kd=np.full(n, self.cfg.passive_kd),
+                                tau_ff=zeros.copy()), None
+        if self.mode is Mode.STAND:
+            alpha = min(1.0, (now - self._mode_since) / self.cfg.stand_s)
+            target = (1 - alpha) * self._stand_from + alpha * self.desc.default_pose
+            kp, kd = np.full(n, self.desc.stand_kp), np.full(n, self.desc.stand_kd)
+        else:  # WALK
+            velocity = np.clip(op.velocity, self.cmd_lo, self.cmd_hi)
+            frame = observation_frame(state.gyro, state.quat, velocity, state.q, state.dq, self._prev_action,
+                                      self.desc.default_pose, self.scale)
+            if not self._walk_started:
+                self.history.reset(frame[None])
+                self._walk_started = True
+            else:
+                self.history.push(frame[None])
+            action = np.asarray(self.policy(self.history.flat()[0]), dtype=np.float64)
+            if not np.all(np.isfinite(action)):
+                self.trigger_fault(Fault("nan_policy", "policy output is not finite"), now)
+                return JointCommand.damping(n, self.desc.damp_kd), None
+            action = np.clip(action, -1.0, 1.0)
+            self._prev_action = action
+            target = self.mapping.to_targets(action)
+            kp, kd = self.kp_walk, self.kd_walk
+        target = self.safety.clamp_targets(target, self._prev_target, state.q, kp)
+        self._prev_target = target
+        return JointCommand(q=target, dq=zeros, kp=kp, kd=kd, tau_ff=zeros.copy()), action
+
+    def _record(self, now: float, late: float, state: RobotState | None, op: OperatorInput,
+                cmd: JointCommand | None, action: np.ndarray | None) -> None:
+        if self.recorder is None:
+            return
+        rec = {"t": now, "mode": self.mode.value, "late_ms": late * 1e3, "cmd_vel": op.velocity}
+        if state is not None:
+            rec |= {"q": state.q, "dq": state.dq, "tau_est": state.tau_est, "quat": state.quat, "gyro": state.gyro}
+        if cmd is not None:
+            rec |= {"q_target": cmd.q, "kp": cmd.kp, "kd": cmd.kd}
+        if action is not None:
+            rec["action"] = action
+        self.recorder.tick(now, rec)

@@ -1,0 +1,113 @@
+"""Safety limits and fault checks of the control loop.
+
+Two kinds of protection, both configurable (``SafetyConfig``) and counted whenever they act:
+
+* **limits** reshape a joint target and the loop goes on: the joint range (with a margin), a per-tick target step,
+  and a torque estimate |kp (q* - q)| <= torque_limit * torque_fraction;
+* **faults** end the run in DAMP: non-finite state or policy output, tilt beyond ``max_tilt_deg`` (from the projected
+  gravity), a joint faster than ``velocity_fraction`` of its limit, stale state, loop overrun.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from unilegs.contract import projected_gravity
+from unilegs.hal.base import RobotState
+from unilegs.robot import RobotDescription
+
+
+@dataclass
+class SafetyConfig:
+    """Every threshold of the loop's protections."""
+
+    joint_margin: float = 0.05
+    """rad kept clear of each joint's mechanical limit."""
+    max_target_step: float = 0.35
+    """rad a joint target may move in one control tick."""
+    torque_fraction: float = 1.0
+    """|kp (q* - q)| is held at or below this fraction of the joint's torque limit."""
+    velocity_fraction: float = 1.2
+    """DAMP when any |dq| exceeds this fraction of the joint's velocity limit."""
+    max_tilt_deg: float = 60.0
+    """DAMP when the trunk tilts further than this from upright (STAND and WALK)."""
+    stale_state_s: float = 0.1
+    """DAMP when no fresh state arrived for this long (5 ticks at 50 Hz; the Unitree SDK's own default is 1 s)."""
+    overrun_s: float | None = None
+    """DAMP when a tick starts this late (default: 2.5 control periods, 50 ms at 50 Hz). The HAL keeps republishing the
+    last target in between (Go2: 500 Hz), so a single late tick is not dangerous; a loop that stalls for several is."""
+    command_timeout_s: float = 0.5
+    """A streamed velocity command older than this is replaced by zero."""
+
+
+@dataclass
+class Fault:
+    """Why the loop went to DAMP."""
+
+    kind: str
+    detail: str
+
+    def __str__(self) -> str:
+        return f"{self.kind}: {self.detail}"
+
+
+@dataclass
+class SafetyFilter:
+    """Clamps joint targets and reports faults for one robot."""
+
+    desc: RobotDescription
+    config: SafetyConfig = field(default_factory=SafetyConfig)
+    counts: Counter = field(default_factory=Counter)
+
+    def __post_init__(self) -> None:
+        m = self.config.joint_margin
+        lo, hi = self.desc.joint_lower, self.desc.joint_upper
+        half = 0.5 * (hi - lo)
+        margin = np.minimum(m, 0.25 * half)  # never squeeze a short range to nothing
+        self.lower, self.upper = lo + margin, hi - margin
+        self.tau_max = self.desc.torque_limit * self.config.torque_fraction
+        self.dq_max = self.desc.velocity_limit * self.config.velocity_fraction
+        self.cos_tilt = math.cos(math.radians(self.config.max_tilt_deg))
+
+    def clamp_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
+                      ) -> np.ndarray:
+        """Apply the three target limits in order of authority (range last: it is the hard wall)."""
+        out = q_target
+        step = self.config.max_target_step
+        stepped = np.clip(out, prev_target - step, prev_target + step)
+        self._count("target_step", stepped, out)
+        out = stepped
+        with np.errstate(divide="ignore"):
+            band = np.where(kp > 0, self.tau_max / np.maximum(kp, 1e-9), np.inf)
+        torqued = np.clip(out, q - band, q + band)
+        self._count("torque_estimate", torqued, out)
+        out = torqued
+        ranged = np.clip(out, self.lower, self.upper)
+        self._count("joint_range", ranged, out)
+        return ranged
+
+    def _count(self, name: str, after: np.ndarray, before: np.ndarray) -> None:
+        hit = int(np.count_nonzero(np.abs(after - before) > 1e-9))
+        if hit:
+            self.counts[name] += hit
+
+    def check_state(self, state: RobotState, check_tilt: bool) -> Fault | None:
+        """A fault in this state, or None."""
+        for name in ("q", "dq", "quat", "gyro"):
+            if not np.all(np.isfinite(getattr(state, name))):
+                return Fault("nan_state", f"non-finite {name} in robot state")
+        over = np.abs(state.dq) > self.dq_max
+        if np.any(over):
+            j = int(np.argmax(over))
+            return Fault("joint_velocity", f"{self.desc.joint_names[j]} at {state.dq[j]:.1f} rad/s "
+                                           f"(limit {self.dq_max[j]:.1f})")
+        if check_tilt:
+            gz = projected_gravity(state.quat)[2]
+            if gz > -self.cos_tilt:
+                tilt = math.degrees(math.acos(float(np.clip(-gz, -1.0, 1.0))))
+                return Fault("tilt", f"trunk tilted {tilt:.0f} deg (limit {self.config.max_tilt_deg:.0f})")
+        return None
