@@ -1,0 +1,118 @@
+"""Runtime loop benchmark: loop compute and period jitter of ``unilegs-run``'s control loop, real time.
+
+    python benchmarks/bench_runtime.py                  # 30 s per policy at 50 Hz + a rate sweep
+    python benchmarks/bench_runtime.py --seconds 600    # the 10-minute no-missed-deadline check
+
+For two policies exported to ONNX exactly as ``unilegs-export`` does (random weights: compute does not depend on them):
+a small MLP ([256, 128, 64], a teacher-sized actor) and the paper-size Transformer student (d = 256, 8 heads,
+3 layers, one token per joint). The loop runs the full WALK path (observation assembly, history, inference, action
+mapping, safety limits, HAL write) against the MuJoCo sim HAL in real time, with its physics thread at 200 Hz in the
+same process. Tilt / joint-velocity / overrun faults are disabled here because a random policy makes the simulated robot
+flail: the benchmark counts missed deadlines instead of stopping at the first one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from unilegs.export.onnx_io import export_policy
+from unilegs.hal.sim import SimHal
+from unilegs.robot import load_robot
+from unilegs.runtime.loop import ControlLoop, LoopConfig
+from unilegs.runtime.operator import FixedCommand
+from unilegs.runtime.policy import OnnxPolicy
+from unilegs.runtime.safety import SafetyConfig
+from unilegs.training.students import MLPTeacherPolicy, RobotPolicy, TransformerStudent, parameter_count
+
+
+def make_policies(desc, folder: Path) -> dict[str, Path]:
+    torch.manual_seed(0)
+    from unilegs.contract import ObservationLayout
+
+    size = ObservationLayout(desc.num_joints).size
+    nets = {"mlp [256,128,64]": MLPTeacherPolicy(size, desc.num_joints),
+            "transformer d256 h8 l3": RobotPolicy(TransformerStudent(), desc)}
+    out = {}
+    for name, net in nets.items():
+        path = folder / (name.split()[0] + ".onnx")
+        report = export_policy(net, desc, path)
+        print(f"exported {name}: {parameter_count(net):,} parameters; {report}")
+        out[name] = path
+    return out
+
+
+def run_loop(desc, policy_path: Path, seconds: float, rate: float) -> ControlLoop:
+    policy = OnnxPolicy.load(policy_path, desc)
+    safety = SafetyConfig(max_tilt_deg=180.0, velocity_fraction=1e9, overrun_s=float("inf"), stale_state_s=1.0)
+    cfg = LoopConfig(rate_hz=rate, duration_s=seconds, passive_s=0.0, stand_s=0.2, walk_after_s=0.0, safety=safety)
+    hal = SimHal(desc, realtime=True)
+    hal.open()
+    try:
+        loop = ControlLoop(hal, desc, policy, FixedCommand((0.5, 0.0, 0.0)), None, cfg, log=lambda *_: None)
+        loop.run()
+    finally:
+        hal.close()
+    return loop
+
+
+def bare_loop(seconds: float, rate: float) -> list[float]:
+    """Lateness of an empty loop on the same clock: the machine's own noise floor, to read the other rows against."""
+    from unilegs.runtime.clock import RealClock
+
+    clock, late = RealClock(), []
+    deadline = clock.now()
+    for _ in range(int(seconds * rate)):
+        deadline += 1.0 / rate
+        clock.sleep_until(deadline)
+        late.append(clock.now() - deadline)
+    return late
+
+
+def row(name: str, loop: ControlLoop, skip: int) -> str:
+    st = loop.stats
+    c = np.asarray(st.compute[skip:]) * 1e3
+    j = np.asarray(st.late[skip:]) * 1e3
+    return (f"| {name} | {1 / loop.period:.0f} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 99):.3f} | "
+            f"{c.max():.3f} | {np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {st.missed} |")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--robot", default="go2")
+    ap.add_argument("--seconds", type=float, default=30.0, help="run length per policy at 50 Hz")
+    ap.add_argument("--sweep-seconds", type=float, default=5.0, help="run length per rate in the sweep (0: skip)")
+    args = ap.parse_args()
+    desc = load_robot(args.robot)
+    torch.set_num_threads(1)
+    with tempfile.TemporaryDirectory() as tmp:
+        policies = make_policies(desc, Path(tmp))
+        print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time (ms)\n")
+        print("| policy | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 | jitter max "
+              "| missed |")
+        print("|---|---|---|---|---|---|---|---|---|---|")
+        j = np.asarray(bare_loop(min(args.seconds, 30.0), 50.0)) * 1e3
+        print(f"| (empty loop, no sim: machine noise floor) | 50 | {len(j)} | - | - | - | {np.percentile(j, 50):.3f} | "
+              f"{np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} |", flush=True)
+        for name, path in policies.items():
+            loop = run_loop(desc, path, args.seconds, 50.0)
+            print(row(name, loop, skip=int(0.3 * 50)), flush=True)
+        if args.sweep_seconds > 0:
+            print(f"\nrate sweep, {args.sweep_seconds:.0f} s per rate: highest rate with no missed deadline")
+            for name, path in policies.items():
+                best = None
+                for rate in (50, 100, 200, 333, 500, 1000):
+                    loop = run_loop(desc, path, args.sweep_seconds, float(rate))
+                    print(f"  {name}: {rate} Hz -> missed {loop.stats.missed} of {len(loop.stats.compute)}", flush=True)
+                    if loop.stats.missed:
+                        break
+                    best = rate
+                print(f"  {name}: highest rate held: {best} Hz")
+
+
+if __name__ == "__main__":
+    main()

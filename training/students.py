@@ -1,0 +1,172 @@
+"""Morphology-agnostic students: a Transformer over joint tokens (the paper's) and an MLP baseline.
+
+Both read the contract's flat observation of any robot (H frames of [ang_vel, gravity, command, q - q0, dq, a_prev])
+plus a **morphology descriptor derived from the robot description**: per joint its hip position in the trunk frame,
+axis, place in the leg, link length, joint and action ranges, default angle, torque and velocity limits, gains; per
+robot its trunk size, mass, leg count and standing height. Never a robot ID, so an unseen robot (Go2) still gets a
+meaningful input.
+
+* ``TransformerStudent``: one token per joint (its 3·H proprioceptive history + its descriptor) and one base token
+  (the 9·H base history + the trunk descriptor), embedding 256, 8 heads of 32, 3 encoder layers, a per-joint action
+  head; padding masks let one batch mix 12-, 18- and 24-joint robots.
+* ``MLPStudent``: [768, 1024, 1024, 512] with ReLU over the observation padded to the largest robot, concatenated with
+  the flattened, padded descriptor.
+
+``RobotPolicy`` bakes one robot's descriptor into either student, so the exported ONNX file takes only ``obs``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import nn
+
+from unilegs.contract import HISTORY_LENGTH
+from unilegs.robot import RobotDescription
+
+MAX_JOINTS = 24
+JOINT_DESC_SIZE = 19
+BASE_DESC_SIZE = 6
+JOINT_OBS_SIZE = 3 * HISTORY_LENGTH
+BASE_OBS_SIZE = 9 * HISTORY_LENGTH
+
+
+# ---- morphology descriptors --------------------------------------------------------------------------------------
+def joint_descriptor(desc: RobotDescription) -> np.ndarray:
+    """(n, JOINT_DESC_SIZE) physical description of every joint, roughly unit-scaled."""
+    rows = []
+    for leg in desc.legs:
+        links = (float(np.linalg.norm(leg.hip_to_thigh)), leg.thigh_length, leg.calf_length)
+        for k, j in enumerate(leg.joints):
+            place = np.eye(3)[k]
+            center, half = 0.5 * (j.action_lower + j.action_upper), 0.5 * (j.action_upper - j.action_lower)
+            rows.append(np.concatenate([
+                np.asarray(leg.origin) / 0.3, np.asarray(j.axis), place, [links[k] / 0.3],
+                np.clip([j.lower, j.upper], -math.pi, math.pi) / math.pi, [center, half], [j.default],
+                [j.torque_limit / 50.0, j.velocity_limit / 30.0, desc.kp / 50.0, desc.kd],
+            ]))
+    out = np.asarray(rows, dtype=np.float32)
+    assert out.shape[1] == JOINT_DESC_SIZE
+    return out
+
+
+def base_descriptor(desc: RobotDescription) -> np.ndarray:
+    """(BASE_DESC_SIZE,) trunk size, mass, leg count and standing height."""
+    return np.concatenate([np.asarray(desc.trunk_size) / 0.5, [desc.total_mass / 30.0, desc.num_legs / 8.0,
+                                                               desc.base_height / 0.4]]).astype(np.float32)
+
+
+# ---- observation -> tokens (pure tensor ops: exportable) ----------------------------------------------------------
+def split_observation(obs: torch.Tensor, num_joints: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Flat contract obs (B, H*(9+3n)) -> base history (B, 9H) and per-joint history (B, n, 3H)."""
+    b = obs.shape[0]
+    frames = obs.reshape(b, HISTORY_LENGTH, 9 + 3 * num_joints)
+    base = frames[:, :, :9].reshape(b, BASE_OBS_SIZE)
+    joints = frames[:, :, 9:].reshape(b, HISTORY_LENGTH, 3, num_joints)  # term-major inside a frame
+    joints = joints.permute(0, 3, 1, 2).reshape(b, num_joints, JOINT_OBS_SIZE)
+    return base, joints
+
+
+class TransformerStudent(nn.Module):
+    """Joint-token Transformer (d=256, 8 heads, 3 layers, feed-forward 1280 for parameter parity with the MLP)."""
+
+    def __init__(self, d_model: int = 256, heads: int = 8, layers: int = 3, ff: int = 1280) -> None:
+        super().__init__()
+        self.kind = "transformer"
+        self.hparams = {"d_model": d_model, "heads": heads, "layers": layers, "ff": ff}
+        self.joint_embed = nn.Sequential(nn.Linear(JOINT_OBS_SIZE + JOINT_DESC_SIZE, d_model), nn.GELU(),
+                                         nn.Linear(d_model, d_model))
+        self.base_embed = nn.Sequential(nn.Linear(BASE_OBS_SIZE + BASE_DESC_SIZE, d_model), nn.GELU(),
+                                        nn.Linear(d_model, d_model))
+        layer = nn.TransformerEncoderLayer(d_model, heads, ff, dropout=0.0, batch_first=True, norm_first=True,
+                                           activation="gelu")
+        # enable_nested_tensor=False: the nested fast path zeroes padded tokens, which ONNX would not reproduce
+        self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+        self.norm = nn.LayerNorm(d_model)
+        self.head = nn.Sequential(nn.Linear(d_model, d_model // 2), nn.GELU(), nn.Linear(d_model // 2, 1))
+
+    def forward(self, base_obs: torch.Tensor, joint_obs: torch.Tensor, base_desc: torch.Tensor,
+                joint_desc: torch.Tensor, pad_mask: torch.Tensor | None = None) -> torch.Tensor:
+        """Actions (B, J). ``pad_mask`` (B, J) is True at padded joints (their outputs are meaningless)."""
+        joints = self.joint_embed(torch.cat([joint_obs, joint_desc], dim=-1))
+        base = self.base_embed(torch.cat([base_obs, base_desc], dim=-1)).unsqueeze(1)
+        tokens = torch.cat([base, joints], dim=1)
+        mask = None
+        if pad_mask is not None:
+            mask = torch.cat([torch.zeros_like(pad_mask[:, :1]), pad_mask], dim=1)
+        h = self.norm(self.encoder(tokens, src_key_padding_mask=mask))
+        return self.head(h[:, 1:]).squeeze(-1)
+
+
+class MLPStudent(nn.Module):
+    """[768, 1024, 1024, 512] ReLU MLP over padded observation + descriptor."""
+
+    def __init__(self, hidden: tuple[int, ...] = (768, 1024, 1024, 512)) -> None:
+        super().__init__()
+        self.kind = "mlp"
+        self.hparams = {"hidden": list(hidden)}
+        size = BASE_OBS_SIZE + MAX_JOINTS * JOINT_OBS_SIZE + BASE_DESC_SIZE + MAX_JOINTS * (JOINT_DESC_SIZE + 1)
+        layers: list[nn.Module] = []
+        for h in hidden:
+            layers += [nn.Linear(size, h), nn.ReLU()]
+            size = h
+        layers.append(nn.Linear(size, MAX_JOINTS))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, base_obs: torch.Tensor, joint_obs: torch.Tensor, base_desc: torch.Tensor,
+                joint_desc: torch.Tensor, pad_mask: torch.Tensor | None = None) -> torch.Tensor:
+        b, j = joint_obs.shape[:2]
+        pad = MAX_JOINTS - j
+        valid = torch.ones(b, j, 1, dtype=joint_obs.dtype) if pad_mask is None else (~pad_mask).unsqueeze(-1).float()
+        jo = torch.nn.functional.pad(joint_obs * valid, (0, 0, 0, pad))
+        jd = torch.nn.functional.pad(torch.cat([joint_desc * valid, valid], dim=-1), (0, 0, 0, pad))
+        x = torch.cat([base_obs, jo.reshape(b, -1), base_desc, jd.reshape(b, -1)], dim=-1)
+        return self.net(x)[:, :j]
+
+
+STUDENTS = {"transformer": TransformerStudent, "mlp": MLPStudent}
+
+
+def make_student(kind: str, **hparams) -> nn.Module:
+    if kind not in STUDENTS:
+        raise ValueError(f"unknown student kind {kind!r}; choose from {sorted(STUDENTS)}")
+    return STUDENTS[kind](**hparams)
+
+
+def parameter_count(model: nn.Module) -> int:
+    return sum(p.numel() for p in model.parameters())
+
+
+class RobotPolicy(nn.Module):
+    """A student with one robot's descriptor baked in: obs (B, obs_size) -> actions (B, n). What gets exported."""
+
+    def __init__(self, student: nn.Module, desc: RobotDescription) -> None:
+        super().__init__()
+        self.student = student
+        self.num_joints = desc.num_joints
+        self.register_buffer("joint_desc", torch.from_numpy(joint_descriptor(desc)).unsqueeze(0))
+        self.register_buffer("base_desc", torch.from_numpy(base_descriptor(desc)).unsqueeze(0))
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        base, joints = split_observation(obs, self.num_joints)
+        b = obs.shape[0]
+        return self.student(base, joints, self.base_desc.expand(b, -1), self.joint_desc.expand(b, -1, -1))
+
+
+class MLPTeacherPolicy(nn.Module):
+    """Any obs -> action MLP (e.g. a small benchmark policy or a teacher actor) for export."""
+
+    def __init__(self, obs_size: int, num_actions: int, hidden: tuple[int, ...] = (256, 128, 64)) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        size = obs_size
+        for h in hidden:
+            layers += [nn.Linear(size, h), nn.ELU()]
+            size = h
+        layers.append(nn.Linear(size, num_actions))
+        self.net = nn.Sequential(*layers)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.net(obs)
