@@ -8,10 +8,12 @@
    after encoding, right before ``put``) and waits for the 812-byte command that answers it. The other process is:
    * ``bare``:  a zenoh echo: the first 812 bytes of the received payload are put back (the zenoh floor);
    * ``codec``: decode + validate the LowState, build and encode a LowCmd (CRC) from it, put it;
-   * ``hal``:   a real ``Go2Hal`` (its subscriber decodes, 500 Hz republish thread running); a second subscriber
-     callback on the same key calls ``read()`` and ``write()``.
+   * ``hal``:   a real ``Go2Hal`` (500 Hz republish thread running) whose LowState callback, after its own decode,
+     calls ``read()`` and ``write()`` (what a policy loop triggered by fresh state would do, minus the policy).
    The reply is matched by a sequence number carried in motor 0's q, so HAL republishes are not counted.
-   "Added" = percentile(mode) - percentile(bare): what our stack costs on top of zenoh.
+   "Added" = percentile(mode) - percentile(bare). The round trip on a shared 2-core machine is dominated by
+   scheduler jitter (p99 varies by ms between runs), so the controller also times its own callback, from entry to
+   ``put()`` returned: that difference to ``bare`` is the deterministic cost of our stack.
 """
 
 from __future__ import annotations
@@ -90,13 +92,16 @@ def micro(n: int) -> None:
 # ---- round trip ------------------------------------------------------------------------------------------------------
 
 
+PAUSE_S = 0.0005
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
 
 
-def controller(mode: str, port: int, ready, done) -> None:
+def controller(mode: str, port: int, ready, done, result_q) -> None:
     import zenoh
 
     from unilegs.hal.base import JointCommand
@@ -105,26 +110,30 @@ def controller(mode: str, port: int, ready, done) -> None:
 
     zenoh.init_log_from_env_or("error")
     opts = ZenohOptions(port=port)
+    clock = time.perf_counter_ns
+    spent: list[int] = []  # ns from callback entry to put() returned: the controller-side cost
     if mode == "hal":
-        hal = Go2Hal(GO2_MOTOR_NAMES, opts, command_timeout_s=None, state_timeout_s=1.0)
-        hal.open()
-        hal.enable()
         n = 12
         kp, kd, z = np.full(n, 20.0), np.full(n, 0.5), np.zeros(n)
-        last = [0]
 
-        def on_state(_sample) -> None:
-            s = hal.read()
-            if s is None or s.seq == last[0]:
-                return
-            last[0] = s.seq
-            hal.write(JointCommand(q=s.q, dq=z, kp=kp, kd=kd, tau_ff=z))
+        class LoopHal(Go2Hal):
+            """Runs the policy step (read -> write) right after the HAL's own decode, in the same callback."""
 
-        sub = hal._session.declare_subscriber(opts.lowstate_key, on_state)  # after the HAL's own: runs second
+            def _on_state(self, sample) -> None:
+                t0 = clock()
+                super()._on_state(sample)
+                if self.lifecycle.value == "active":
+                    s = self.read()
+                    self.write(JointCommand(q=s.q, dq=z, kp=kp, kd=kd, tau_ff=z))
+                    spent.append(clock() - t0)
+
+        hal = LoopHal(GO2_MOTOR_NAMES, opts, command_timeout_s=None, state_timeout_s=1.0)
+        hal.open()
+        hal.enable()
         ready.set()
         done.wait()
-        sub.undeclare()
         hal.close()
+        result_q.put(spent)
         return
     session = open_session(opts)
     pub = session.declare_publisher(
@@ -136,22 +145,28 @@ def controller(mode: str, port: int, ready, done) -> None:
     if mode == "bare":
 
         def on_state(sample) -> None:
+            t0 = clock()
             pub.put(sample.payload.to_bytes()[:812])
+            spent.append(clock() - t0)
 
     else:
 
         def on_state(sample) -> None:
+            t0 = clock()
             st = LowState.decode(sample.payload.to_bytes())
             cmd.q[:12] = st.q[:12]
             pub.put(cmd.encode())
+            spent.append(clock() - t0)
 
     session.declare_subscriber(opts.lowstate_key, on_state)
     ready.set()
     done.wait()
     session.close()
+    result_q.put(spent)
 
 
-def round_trip(mode: str, n: int, warmup: int) -> list[int]:
+def round_trip(mode: str, n: int, warmup: int) -> tuple[list[int], list[int]]:
+    """(round-trip ns as seen by the robot, controller callback ns), after ``warmup`` round trips."""
     import zenoh
 
     from unilegs.hal.go2.transport import ZenohOptions, open_session
@@ -161,8 +176,8 @@ def round_trip(mode: str, n: int, warmup: int) -> list[int]:
     opts = ZenohOptions(serve=True, port=port)
     session = open_session(opts)
     ctx = mp.get_context("spawn")
-    ready, done = ctx.Event(), ctx.Event()
-    proc = ctx.Process(target=controller, args=(mode, port, ready, done), daemon=True)
+    ready, done, result_q = ctx.Event(), ctx.Event(), ctx.Queue()
+    proc = ctx.Process(target=controller, args=(mode, port, ready, done, result_q), daemon=True)
     got = threading.Event()
     box: dict = {"want": -1.0, "t": 0}
     q_offset = 84 if mode == "bare" else 28  # motor 0 q: LowState payload 4+80, LowCmd payload 4+24
@@ -184,8 +199,11 @@ def round_trip(mode: str, n: int, warmup: int) -> list[int]:
     rtts: list[int] = []
     lost = 0
     try:
-        if not ready.wait(30):
-            raise RuntimeError(f"{mode} controller did not start")
+        end = time.monotonic() + 30
+        while not ready.wait(0.005):  # publish meanwhile: Go2Hal.open() waits for a first LowState
+            pub.put(st.encode())
+            if time.monotonic() > end or not proc.is_alive():
+                raise RuntimeError(f"{mode} controller did not start")
         i = 0
         while len(rtts) < n:
             i += 1
@@ -201,7 +219,9 @@ def round_trip(mode: str, n: int, warmup: int) -> list[int]:
                     rtts.append(box["t"] - t0)
             elif i > warmup:
                 lost += 1
-            time.sleep(0.0005)  # let the other side breathe; not part of the measurement
+            time.sleep(PAUSE_S)  # between round trips; not part of the measurement
+        done.set()
+        spent = result_q.get(timeout=20)[-n:]
     finally:
         done.set()
         proc.join(10)
@@ -210,7 +230,7 @@ def round_trip(mode: str, n: int, warmup: int) -> list[int]:
         session.close()
     if lost:
         print(f"  ({mode}: {lost} timeouts)")
-    return rtts
+    return rtts, spent
 
 
 def main() -> None:
@@ -220,18 +240,25 @@ def main() -> None:
     ap.add_argument("--modes", default="bare,codec,hal")
     args = ap.parse_args()
     micro(args.micro_n)
-    results = {}
+    rtt, cb = {}, {}
     for mode in args.modes.split(","):
-        results[mode] = np.asarray(round_trip(mode, args.n, warmup=200), dtype=np.float64) / 1e3
-    print(f"\nLowState (1180 B) -> command (812 B) round trip through zenoh on loopback, {args.n} samples (µs)")
-    print("  mode       p50      p90      p99      max    added p50  added p99")
-    base = results.get("bare")
-    for mode, a in results.items():
-        p50, p90, p99, mx = (float(np.percentile(a, q)) for q in (50, 90, 99, 100))
-        add = "" if base is None or mode == "bare" else (
-            f"  {p50 - np.percentile(base, 50):9.1f}  {p99 - np.percentile(base, 99):9.1f}")
-        print(f"  {mode:<6} {p50:8.1f} {p90:8.1f} {p99:8.1f} {mx:8.1f}{add}")
+        r, c = round_trip(mode, args.n, warmup=200)
+        rtt[mode], cb[mode] = np.asarray(r, dtype=np.float64) / 1e3, np.asarray(c, dtype=np.float64) / 1e3
+    pct = (50, 90, 99)
 
+    def table(title: str, data: dict) -> None:
+        print(f"\n{title}")
+        print("  mode       p50      p90      p99      max   added p50  added p99 (vs bare)")
+        base = data.get("bare")
+        for mode, a in data.items():
+            p = [float(np.percentile(a, q)) for q in pct]
+            add = ""
+            if base is not None and mode != "bare":
+                add = f"  {p[0] - np.percentile(base, 50):9.1f}  {p[2] - np.percentile(base, 99):9.1f}"
+            print(f"  {mode:<6} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {a.max():8.1f}{add}")
+
+    table(f"LowState (1180 B) -> command (812 B) round trip, zenoh loopback, two processes, {args.n} samples (µs)", rtt)
+    table("controller side only: callback entry -> put() returned (µs); the deterministic part of what we add", cb)
 
 if __name__ == "__main__":
     main()

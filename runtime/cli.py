@@ -16,9 +16,12 @@ from importlib import resources
 from pathlib import Path
 
 from unilegs.contract import ContractError
+from unilegs.hal.base import HalError
 from unilegs.robot import DescriptionError, load_robot
 from unilegs.runtime.loop import ControlLoop, LoopConfig, StartupError
-from unilegs.runtime.operator import CombinedInput, FixedCommand, KeyboardCommand, ZenohCommand, parse_cmd
+from unilegs.runtime.operator import (
+    CombinedInput, FixedCommand, Go2RemoteInput, KeyboardCommand, ZenohCommand, parse_cmd,
+)
 from unilegs.runtime.safety import SafetyConfig
 
 EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT = 0, 2, 3, 4
@@ -46,7 +49,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--manual", action="store_true",
                    help="wait for operator stand/walk requests instead of stepping through them (default for go2)")
     p.add_argument("--max-tilt", type=float, default=60.0, help="tilt cut-off in degrees (default 60)")
-    p.add_argument("--stale-ms", type=float, default=100.0, help="stale-state watchdog in ms (default 100)")
+    p.add_argument("--stale-ms", type=float,
+                   help="stale-state watchdog in ms (default: 100 for go2, 250 for sim)")
+    p.add_argument("--overrun-ms", type=float,
+                   help="loop-overrun watchdog: DAMP when a tick starts this late (default: 50 for go2, 250 for sim)")
     sim = p.add_argument_group("sim backend")
     sim.add_argument("--model", choices=["builtin", "menagerie"], default="builtin",
                      help="MuJoCo model: built from the description, or MuJoCo Menagerie's")
@@ -56,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     go2.add_argument("--connect", action="append", default=[], help="zenoh endpoint to connect to, e.g. tcp/192.168.123.18:7447")
     go2.add_argument("--listen", action="append", default=[], help="zenoh endpoint to listen on (default loopback)")
     go2.add_argument("--key-prefix", default="", help="zenoh-bridge-dds scope, e.g. go2 -> go2/rt/lowstate")
+    go2.add_argument("--port", type=int, default=7447, help="loopback port of the default endpoint (default 7447)")
     go2.add_argument("--zenoh-config", help="zenoh JSON5 config file (TLS, access control); flags apply over it")
     return p
 
@@ -66,9 +73,12 @@ def make_hal(args: argparse.Namespace, desc):
 
         return SimHal(desc, model=args.model, realtime=not args.lockstep, viewer=args.viewer)
     from unilegs.hal.go2.backend import Go2Hal
+    from unilegs.hal.go2.transport import ZenohOptions
 
-    return Go2Hal(list(desc.joint_names), connect=args.connect, listen=args.listen, key_prefix=args.key_prefix,
-                  config_file=args.zenoh_config, damp_kd=desc.damp_kd)
+    opts = ZenohOptions(connect=tuple(args.connect) or None, listen=tuple(args.listen) or None,
+                        prefix=args.key_prefix or None, config_file=args.zenoh_config, port=args.port)
+    stale = (args.stale_ms if args.stale_ms is not None else 100.0) / 1e3
+    return Go2Hal(list(desc.joint_names), opts, damp_kd=desc.damp_kd, state_timeout_s=stale)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -100,7 +110,11 @@ def main(argv: list[str] | None = None) -> int:
     except (DescriptionError, ValueError) as e:
         print(f"unilegs-run: {e}", file=sys.stderr)
         return EXIT_USAGE
-    safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=args.stale_ms / 1e3)
+    # A simulated robot stalls with the process that runs it, so the sim defaults only catch real hangs; on a robot
+    # the tight defaults apply (the go2 backend keeps republishing the last target at 500 Hz in between).
+    stale_ms = args.stale_ms if args.stale_ms is not None else (100.0 if args.hal == "go2" else 250.0)
+    overrun_ms = args.overrun_ms if args.overrun_ms is not None else (50.0 if args.hal == "go2" else 250.0)
+    safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=stale_ms / 1e3, overrun_s=overrun_ms / 1e3)
     config = LoopConfig(rate_hz=args.rate, duration_s=args.duration, auto=not (args.manual or args.hal == "go2"),
                         safety=safety)
     recorder = None
@@ -119,8 +133,8 @@ def main(argv: list[str] | None = None) -> int:
             from unilegs.runtime.clock import RealClock
 
             sources.insert(0, ZenohCommand((clock or RealClock()).now, timeout_s=safety.command_timeout_s))
-        if hasattr(hal, "operator_input"):
-            sources.insert(0, hal.operator_input())  # e.g. the Go2 wireless remote
+        if args.hal == "go2":
+            sources.insert(0, Go2RemoteInput(hal, desc.command_ranges))  # the wireless remote in LowState
         if args.record:
             from unilegs.runtime.telemetry import McapRecorder
 
@@ -128,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
                                                   "policy": str(policy_path or "")})
         loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, recorder)
         stats = loop.run()
-    except StartupError as e:
+    except (StartupError, HalError) as e:  # refused before any motor was enabled (no state, stale, lowcmd owner)
         print(f"unilegs-run: {e}", file=sys.stderr)
         return EXIT_REFUSED
     finally:

@@ -202,3 +202,33 @@ class CombinedInput:
     def close(self) -> None:
         for s in self.sources:
             s.close()
+
+
+class Go2RemoteInput:
+    """The Go2 wireless remote (``LowState.wireless_remote``) as an operator input.
+
+    L2+A: stand up; Start: walk; L2+B: damp, from any state (unitree_rl_lab's mapping). Sticks: vx = ly, vy = -lx,
+    wz = -rx, scaled to the robot's command ranges. Button presses count on their rising edge only, so a held button
+    fires once.
+    """
+
+    def __init__(self, hal, ranges: dict[str, tuple[float, float]]) -> None:
+        self.hal = hal
+        self.scale = np.array([max(abs(ranges[k][0]), abs(ranges[k][1])) for k in ("vx", "vy", "wz")])
+        self.lo = np.array([ranges[k][0] for k in ("vx", "vy", "wz")])
+        self.hi = np.array([ranges[k][1] for k in ("vx", "vy", "wz")])
+        self._held: set[str] = set()
+
+    def poll(self, now: float) -> OperatorInput:
+        remote = self.hal.remote
+        if remote is None:
+            return OperatorInput()
+        chords = {"stand": remote.pressed("L2") and remote.pressed("A"), "walk": remote.pressed("start"),
+                  "damp": remote.pressed("L2") and remote.pressed("B")}
+        events = [name for name, down in chords.items() if down and name not in self._held]
+        self._held = {name for name, down in chords.items() if down}
+        velocity = np.clip(np.asarray(remote.velocity_command()) * self.scale, self.lo, self.hi)
+        return OperatorInput(velocity=velocity, events=[{"stand": STAND, "walk": WALK, "damp": DAMP}[e] for e in events])
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,85 @@
+"""``unilegs-export``: a trained student checkpoint -> one self-describing ONNX file per robot.
+
+    unilegs-export student.pt                       # -> student_go2.onnx for the default robot (go2)
+    unilegs-export student.pt -o policy.onnx --robot a1
+
+The checkpoint is what ``unilegs-train student`` writes: ``{"format": "unilegs-student", "student": kind, "hparams":
+{...}, "state_dict": {...}, ...}``. The export bakes the robot's morphology descriptor into the graph, so the file takes
+only the contract's ``obs`` and the runtime needs nothing else. Parity against torch is checked and printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+
+from unilegs.contract import ContractError
+from unilegs.robot import DescriptionError, load_robot
+
+STUDENT_FORMAT = "unilegs-student"
+
+
+class CheckpointError(ValueError):
+    """The checkpoint is missing, unreadable, or not a student checkpoint."""
+
+
+def load_student(path: str | Path) -> tuple[torch.nn.Module, dict]:
+    """Rebuild the student network from a checkpoint; returns (model in eval mode, checkpoint dict)."""
+    from unilegs.training.students import make_student
+
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # torch raises several types for truncated or foreign files
+        raise CheckpointError(f"{path}: not a readable torch checkpoint ({type(e).__name__}: {e})") from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != STUDENT_FORMAT:
+        hint = ""
+        if isinstance(ckpt, dict) and ("actor_state_dict" in ckpt or "model_state_dict" in ckpt):
+            hint = " (it looks like an rsl_rl teacher checkpoint: export teachers with unilegs-export --teacher)"
+        raise CheckpointError(f"{path}: not a UniLegs student checkpoint{hint}")
+    try:
+        model = make_student(ckpt["student"], **ckpt.get("hparams", {}))
+        model.load_state_dict(ckpt["state_dict"])
+    except (KeyError, RuntimeError, ValueError, TypeError) as e:
+        raise CheckpointError(f"{path}: student checkpoint does not rebuild: {e}") from e
+    return model.eval(), ckpt
+
+
+def export_student(checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None):
+    """Export one robot's policy from a student checkpoint; returns the ``ExportReport``."""
+    from unilegs.export.onnx_io import export_policy
+    from unilegs.training.students import MAX_JOINTS, RobotPolicy
+
+    model, ckpt = load_student(checkpoint)
+    desc = load_robot(robot)
+    if desc.num_joints > MAX_JOINTS:
+        raise ContractError(f"robot {desc.name} has {desc.num_joints} joints; the student describes at most "
+                            f"{MAX_JOINTS}")
+    out = Path(output) if output else Path(checkpoint).with_name(f"{Path(checkpoint).stem}_{desc.name}.onnx")
+    extra = {"student": ckpt["student"], "checkpoint": Path(checkpoint).name,
+             "train_robots": ckpt.get("train_robots", []), "zero_shot": desc.name not in ckpt.get("train_robots", [])}
+    return export_policy(RobotPolicy(model, desc), desc, out, extra, recorded_obs)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="unilegs-export", description=__doc__.split("\n\n")[0])
+    ap.add_argument("checkpoint", help="student checkpoint (.pt) written by unilegs-train student")
+    ap.add_argument("-o", "--output", help="output .onnx path (default: <checkpoint>_<robot>.onnx)")
+    ap.add_argument("--robot", default="go2", help="robot to export for (default: go2)")
+    args = ap.parse_args(argv)
+    try:
+        report = export_student(args.checkpoint, args.robot, args.output)
+    except (CheckpointError, DescriptionError, ContractError) as e:
+        print(f"unilegs-export: {e}", file=sys.stderr)
+        return 2
+    print(f"unilegs-export: {report}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

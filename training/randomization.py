@@ -1,0 +1,128 @@
+"""Domain randomisation per env, through ``mujoco.batch.Batch`` per-simulation model fields.
+
+Why per simulation: a Batch shares one model, but ``batch.expand(field)`` gives any model field its own value in each
+simulation, so ground friction, link masses, joint friction and contact softness differ per env without a model per
+env. Actuator strength is not a MuJoCo parameter here: our PD runs in Python, so it is a per-env, per-joint scale of
+kp, kd and torque limit. Pushes are velocity kicks on the trunk; observation noise perturbs the raw sensor values
+before ``observation_frame`` builds the frame (so the frame itself is always the contract's).
+
+Every item has ``enabled`` and uniform ranges in the ``[randomization]`` config table (see configs/training/base.toml).
+"""
+
+from __future__ import annotations
+
+import mujoco
+import mujoco.batch
+import numpy as np
+
+from unilegs.robot import RobotDescription
+
+
+def _on(cfg: dict, key: str) -> bool:
+    return bool(cfg.get(key, {}).get("enabled", False))
+
+
+class DomainRandomizer:
+    """Draws and writes the physical parameters of envs; keeps the per-env values the critic and PD need."""
+
+    def __init__(self, cfg: dict, batch: mujoco.batch.Batch, desc: RobotDescription, rng: np.random.Generator,
+                 control_dt: float) -> None:
+        self.cfg, self.batch, self.rng, self.dt = cfg, batch, rng, control_dt
+        model = batch.model
+        n, nsim = desc.num_joints, batch.nsim
+        self.floor = model.geom("floor").id
+        self.trunk = model.body("base").id
+        self.resample_on_reset = bool(cfg.get("resample_on_reset", True))
+        # per-env values (nominal when an item is off)
+        self.friction = np.full(nsim, float(model.geom_friction[self.floor, 0]))
+        self.mass_scale = np.ones(nsim)
+        self.trunk_added = np.zeros(nsim)
+        self.strength = np.ones((nsim, n))
+        self.push_timer = np.zeros(nsim, dtype=np.int64)
+        # expanded model fields, only for the items that are on (an expanded field costs a little per step)
+        if _on(cfg, "ground_friction"):
+            self._friction = batch.expand("geom_friction")
+        if _on(cfg, "link_mass"):
+            self._mass, self._inertia = batch.expand("body_mass"), batch.expand("body_inertia")
+            self._mass0, self._inertia0 = model.body_mass.copy(), model.body_inertia.copy()
+        if _on(cfg, "joint_friction"):
+            self._frictionloss = batch.expand("dof_frictionloss")
+            self._frictionloss0 = model.dof_frictionloss.copy()
+        if _on(cfg, "contact"):
+            self._solref = batch.expand("geom_solref")
+
+    def sample(self, ids: np.ndarray) -> None:
+        """Draw new parameters for envs ``ids`` and write them into their simulations."""
+        if len(ids) == 0:
+            return
+        c, rng, k = self.cfg, self.rng, len(ids)
+        if _on(c, "ground_friction"):
+            self.friction[ids] = rng.uniform(*c["ground_friction"]["range"], size=k)
+            self._friction[ids, self.floor, 0] = self.friction[ids]
+        if _on(c, "link_mass"):
+            s = rng.uniform(*c["link_mass"]["scale"], size=(k, 1))
+            added = rng.uniform(*c["link_mass"]["trunk_added"], size=k)
+            mass = self._mass0[None, :] * s
+            inertia = self._inertia0[None, :, :] * s[:, :, None]
+            base = self._mass0[self.trunk] * s[:, 0]
+            mass[:, self.trunk] = base + added
+            inertia[:, self.trunk] *= ((base + added) / base)[:, None]
+            self._mass[ids], self._inertia[ids] = mass, inertia
+            self.mass_scale[ids], self.trunk_added[ids] = s[:, 0], added
+            self.batch.set_const(np.sort(ids))  # masses feed mj_setConst's derived constants
+        if _on(c, "joint_friction"):
+            s = rng.uniform(*c["joint_friction"]["scale"], size=(k, 1))
+            self._frictionloss[ids] = self._frictionloss0[None, :] * s
+        if _on(c, "actuator_strength"):
+            self.strength[ids] = rng.uniform(*c["actuator_strength"]["scale"], size=(k, self.strength.shape[1]))
+        if _on(c, "contact"):
+            self._solref[ids, self.floor, 0] = rng.uniform(*c["contact"]["timeconst"], size=k)
+            self._solref[ids, self.floor, 1] = rng.uniform(*c["contact"]["dampratio"], size=k)
+        self.schedule_push(ids)
+
+    # ---- pushes -----------------------------------------------------------------------------------------------------
+    def schedule_push(self, ids: np.ndarray) -> None:
+        if _on(self.cfg, "push"):
+            lo, hi = self.cfg["push"]["interval_s"]
+            self.push_timer[ids] = np.round(self.rng.uniform(lo, hi, size=len(ids)) / self.dt).astype(np.int64)
+
+    def push(self, qvel: np.ndarray) -> np.ndarray:
+        """One policy step of the push clock: kick the trunks whose time is up (qvel is the batch's live view)."""
+        if not _on(self.cfg, "push"):
+            return np.zeros(0, dtype=np.int64)
+        self.push_timer -= 1
+        ids = np.flatnonzero(self.push_timer <= 0)
+        if len(ids):
+            v = float(self.cfg["push"]["max_vel"])
+            qvel[ids, 0:2] += self.rng.uniform(-v, v, size=(len(ids), 2))
+            self.schedule_push(ids)
+        return ids
+
+    # ---- observation noise -------------------------------------------------------------------------------------------
+    @property
+    def noisy(self) -> bool:
+        return _on(self.cfg, "obs_noise")
+
+    def perturb(self, gyro: np.ndarray, quat: np.ndarray, q: np.ndarray, dq: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Noisy copies of the raw sensor values (the inputs of ``observation_frame``); identity when noise is off."""
+        if not self.noisy:
+            return gyro, quat, q, dq
+        c, rng = self.cfg["obs_noise"], self.rng
+        gyro = gyro + rng.uniform(-1, 1, gyro.shape) * c["gyro"]
+        q = q + rng.uniform(-1, 1, q.shape) * c["joint_pos"]
+        dq = dq + rng.uniform(-1, 1, dq.shape) * c["joint_vel"]
+        # tilt the IMU quaternion by a small random rotation (half-angle form, then renormalise)
+        half = 0.5 * rng.uniform(-1, 1, (quat.shape[0], 3)) * c["orientation"]
+        dqt = np.column_stack([np.ones(len(half)), half])
+        quat = quat_mul(quat, dqt)
+        quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+        return gyro, quat, q, dq
+
+
+def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of (N, 4) quaternions in (w, x, y, z) order."""
+    aw, ax, ay, az = a.T
+    bw, bx, by, bz = b.T
+    return np.column_stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])

@@ -1,0 +1,176 @@
+"""Procedural terrain: one MuJoCo height field holding a grid of tiles, and a legged_gym-style level curriculum.
+
+Why one height field: every simulation of a ``mujoco.batch.Batch`` shares one model, hence one ground. Each
+simulation holds only its own robot, so all envs can stand on the same tile without touching; an env is "placed on a
+tile" by setting its trunk's x/y.
+
+Layout: rows along +x are difficulty levels 0 .. num_levels-1 (difficulty d = level / (num_levels - 1)), columns along
++y are terrain types (by proportion). Every tile has a flat ``platform`` at its centre (where robots spawn) and is at
+height 0 on its border, so neighbouring tiles join without a step. Tile types:
+
+* ``flat``; ``slope_up`` / ``slope_down``: a pyramid rising / falling towards the platform at 5..25 deg;
+* ``stairs_up`` / ``stairs_down``: pyramid stairs, step height 0.1..0.3 x leg length;
+* ``rough``: uniform noise on a 0.1 m lattice; ``gaps``: a ring-shaped ditch of width 0.1..0.6 x leg around the platform.
+
+Curriculum (legged_gym's rule): at an env's reset, it moves one level up if it walked farther than half a tile, down
+if it walked less than half of its commanded distance; past the top level it restarts on a random level.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from unilegs.mjcf import HeightField
+
+TILE_TYPES = ("flat", "slope_up", "slope_down", "stairs_up", "stairs_down", "rough", "gaps")
+
+
+def _lerp(rng_pair: list[float] | tuple[float, float], d: float) -> float:
+    return float(rng_pair[0] + d * (rng_pair[1] - rng_pair[0]))
+
+
+def make_tile(kind: str, d: float, n: int, cfg: dict, leg_length: float, rng: np.random.Generator) -> np.ndarray:
+    """Heights (n, n) of one tile of ``kind`` at difficulty ``d`` in [0, 1]; row = y, column = x."""
+    size = float(cfg["tile_size"])
+    half, plat = size / 2.0, float(cfg["platform"]) / 2.0
+    c = (np.arange(n) + 0.5) / n * size - half  # cell centres
+    x, y = np.meshgrid(c, c)
+    r = np.maximum(np.abs(x), np.abs(y))        # Chebyshev distance: square pyramids
+    ramp = half - np.maximum(r, plat)           # 0 at the border, largest on the platform
+    if kind == "flat":
+        return np.zeros((n, n))
+    if kind in ("slope_up", "slope_down"):
+        h = np.tan(np.radians(_lerp(cfg["slope_deg"], d))) * ramp
+        return h if kind == "slope_up" else -h
+    if kind in ("stairs_up", "stairs_down"):
+        step = _lerp(cfg["step_height"], d) * leg_length
+        h = step * np.floor(ramp / float(cfg["step_width"]))
+        return h if kind == "stairs_up" else -h
+    if kind == "rough":
+        amp = _lerp(cfg["rough_amplitude"], d)
+        m = max(2, int(round(size / 0.1)))
+        coarse = rng.uniform(-amp, amp, size=(m, m))
+        idx = np.minimum((np.arange(n) * m) // n, m - 1)
+        h = coarse[np.ix_(idx, idx)]
+        h[r < plat] = 0.0
+        return h
+    if kind == "gaps":
+        width = _lerp(cfg["gap_width"], d) * leg_length
+        h = np.zeros((n, n))
+        h[(r >= plat) & (r < plat + width)] = -float(cfg["gap_depth"])
+        return h
+    raise ValueError(f"unknown terrain tile type {kind!r}; types: {', '.join(TILE_TYPES)}")
+
+
+def column_types(cfg: dict) -> list[str]:
+    """The terrain type of each grid column."""
+    ncol = int(cfg["num_cols"])
+    if cfg["kind"] == "rough":
+        return ["rough"] * ncol
+    if cfg["kind"] != "mixed":
+        raise ValueError(f"terrain.kind must be flat, rough or mixed, got {cfg['kind']!r}")
+    props = {k: float(v) for k, v in cfg["proportions"].items() if float(v) > 0}
+    for k in props:
+        if k not in TILE_TYPES:
+            raise ValueError(f"terrain.proportions.{k}: unknown tile type; types: {', '.join(TILE_TYPES)}")
+    total = sum(props.values())
+    cum, out = 0.0, []
+    edges = []
+    for k, v in props.items():
+        cum += v / total
+        edges.append((cum, k))
+    for j in range(ncol):
+        u = (j + 0.5) / ncol
+        out.append(next(k for e, k in edges if u <= e + 1e-9))
+    return out
+
+
+@dataclass
+class TerrainGrid:
+    """The ground of a run: ``field`` (None = MuJoCo plane), tile centres, and fast height queries."""
+
+    field: HeightField | None
+    tile_size: float
+    num_levels: int
+    col_types: list[str]
+    centers: np.ndarray          # (num_levels, num_cols, 2) x/y of each tile's centre
+    platform_z: np.ndarray       # (num_levels, num_cols) spawn-platform heights
+
+    @property
+    def num_cols(self) -> int:
+        return len(self.col_types)
+
+    def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Ground height under world points (any shape), bilinear between the height field's vertices."""
+        if self.field is None:
+            return np.zeros(np.broadcast_shapes(np.shape(x), np.shape(y)))
+        h = self.field.heights
+        n = h.shape[0]
+        spacing = self.field.size / (n - 1)
+        u = np.clip((np.asarray(x) + self.field.size / 2) / spacing, 0, n - 1 - 1e-9)
+        v = np.clip((np.asarray(y) + self.field.size / 2) / spacing, 0, n - 1 - 1e-9)
+        i0, j0 = v.astype(np.int64), u.astype(np.int64)  # row from y, column from x
+        fv, fu = v - i0, u - j0
+        return ((1 - fv) * ((1 - fu) * h[i0, j0] + fu * h[i0, j0 + 1])
+                + fv * ((1 - fu) * h[i0 + 1, j0] + fu * h[i0 + 1, j0 + 1]))
+
+
+def build_terrain(cfg: dict, leg_length: float, rng: np.random.Generator) -> TerrainGrid:
+    """The terrain of ``cfg`` (the [terrain] table) for a robot of this leg length."""
+    if cfg["kind"] == "flat":
+        return TerrainGrid(None, float(cfg["tile_size"]), 1, ["flat"], np.zeros((1, 1, 2)), np.zeros((1, 1)))
+    tile, res = float(cfg["tile_size"]), float(cfg["resolution"])
+    levels, types = int(cfg["num_levels"]), column_types(cfg)
+    n_tile = int(round(tile / res))
+    n_border = int(round(float(cfg["border"]) / res))
+    side_tiles = max(levels, len(types))   # HeightField is square: pad the shorter side with flat ground
+    n = side_tiles * n_tile + 2 * n_border + 1
+    heights = np.zeros((n, n))
+    size = (n - 1) * res
+    centers = np.zeros((levels, len(types), 2))
+    platform = np.zeros((levels, len(types)))
+    for lv in range(levels):
+        d = lv / max(levels - 1, 1)
+        for col, kind in enumerate(types):
+            h = make_tile(kind, d, n_tile, cfg, leg_length, rng)
+            r0, c0 = n_border + col * n_tile, n_border + lv * n_tile   # rows = y = column index, cols = x = level
+            heights[r0:r0 + n_tile, c0:c0 + n_tile] = h
+            centers[lv, col] = (c0 + n_tile / 2) * res - size / 2, (r0 + n_tile / 2) * res - size / 2
+            platform[lv, col] = h[n_tile // 2, n_tile // 2]
+    return TerrainGrid(HeightField(heights, size), tile, levels, types, centers, platform)
+
+
+class Curriculum:
+    """Per-env (level, column) on the grid, moved by legged_gym's rule at each reset."""
+
+    def __init__(self, grid: TerrainGrid, cfg: dict, num_envs: int, rng: np.random.Generator) -> None:
+        self.grid, self.rng = grid, rng
+        self.enabled = bool(cfg.get("curriculum", True)) and grid.field is not None
+        top = min(int(cfg.get("max_init_level", 0)), grid.num_levels - 1)
+        self.levels = rng.integers(0, top + 1, size=num_envs) if grid.field is not None else np.zeros(num_envs, int)
+        self.cols = np.arange(num_envs) % grid.num_cols
+        self.jitter = float(cfg.get("spawn_jitter", 0.0))
+
+    def update(self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray) -> None:
+        """Move ``ids`` up or down one level from the distance walked and the distance commanded this episode."""
+        if not self.enabled or len(ids) == 0:
+            return
+        up = walked > self.grid.tile_size / 2
+        down = (walked < 0.5 * commanded) & ~up
+        lv = self.levels[ids] + up.astype(int) - down.astype(int)
+        top = lv >= self.grid.num_levels
+        lv[top] = self.rng.integers(0, self.grid.num_levels, size=int(top.sum()))
+        self.levels[ids] = np.maximum(lv, 0)
+
+    def spawn(self, ids: np.ndarray) -> np.ndarray:
+        """Spawn points (len(ids), 3): tile centre + jitter in x/y, z = the ground there."""
+        c = self.grid.centers[self.levels[ids], self.cols[ids]]
+        xy = c + self.rng.uniform(-self.jitter, self.jitter, size=(len(ids), 2))
+        z = self.grid.height_at(xy[:, 0], xy[:, 1])
+        return np.column_stack([xy, z])
+
+    @property
+    def mean_level(self) -> float:
+        return float(self.levels.mean())
