@@ -73,8 +73,9 @@ def micro(n: int) -> None:
 
     def decode_state():
         s = LowState.decode(state_payload)
-        return (s.q[idx].astype(np.float64), s.dq[idx].astype(np.float64), s.tau_est[idx].astype(np.float64),
-                s.quaternion.astype(np.float64), s.gyroscope.astype(np.float64), s.accelerometer.astype(np.float64))  # fmt: skip
+        m = s.motor_floats[idx]
+        imu = s.imu_floats.astype(np.float64)
+        return m[:, 1].astype(np.float64), m[:, 2].astype(np.float64), m[:, 4].astype(np.float64), imu[:4], imu[4:10]
 
     image = reused.c_image
     rows = [
@@ -92,6 +93,15 @@ def micro(n: int) -> None:
 # ---- round trip ------------------------------------------------------------------------------------------------------
 
 
+def fast_publisher(session, key: str):
+    """The publisher settings Go2Hal uses for commands: no batching, real-time priority, drop rather than block."""
+    import zenoh
+
+    return session.declare_publisher(
+        key, congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True
+    )
+
+
 PAUSE_S = 0.0005
 
 
@@ -101,7 +111,7 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def controller(mode: str, port: int, ready, done, result_q) -> None:
+def controller(mode: str, port: int, ready, done, result_q, cmd_rate_hz: float = 500.0) -> None:
     import zenoh
 
     from unilegs.hal.base import JointCommand
@@ -127,7 +137,7 @@ def controller(mode: str, port: int, ready, done, result_q) -> None:
                     self.write(JointCommand(q=s.q, dq=z, kp=kp, kd=kd, tau_ff=z))
                     spent.append(clock() - t0)
 
-        hal = LoopHal(GO2_MOTOR_NAMES, opts, command_timeout_s=None, state_timeout_s=1.0)
+        hal = LoopHal(GO2_MOTOR_NAMES, opts, cmd_rate_hz=cmd_rate_hz, command_timeout_s=None, state_timeout_s=1.0)
         hal.open()
         hal.enable()
         ready.set()
@@ -136,9 +146,7 @@ def controller(mode: str, port: int, ready, done, result_q) -> None:
         result_q.put(spent)
         return
     session = open_session(opts)
-    pub = session.declare_publisher(
-        opts.lowcmd_key, congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True
-    )
+    pub = fast_publisher(session, opts.lowcmd_key)
     cmd = LowCmd.go2()
     cmd.kp[:12], cmd.kd[:12] = 20.0, 0.5
 
@@ -165,7 +173,7 @@ def controller(mode: str, port: int, ready, done, result_q) -> None:
     result_q.put(spent)
 
 
-def round_trip(mode: str, n: int, warmup: int) -> tuple[list[int], list[int]]:
+def round_trip(mode: str, n: int, warmup: int, cmd_rate_hz: float = 500.0) -> tuple[list[int], list[int]]:
     """(round-trip ns as seen by the robot, controller callback ns), after ``warmup`` round trips."""
     import zenoh
 
@@ -177,7 +185,7 @@ def round_trip(mode: str, n: int, warmup: int) -> tuple[list[int], list[int]]:
     session = open_session(opts)
     ctx = mp.get_context("spawn")
     ready, done, result_q = ctx.Event(), ctx.Event(), ctx.Queue()
-    proc = ctx.Process(target=controller, args=(mode, port, ready, done, result_q), daemon=True)
+    proc = ctx.Process(target=controller, args=(mode, port, ready, done, result_q, cmd_rate_hz), daemon=True)
     got = threading.Event()
     box: dict = {"want": -1.0, "t": 0}
     q_offset = 84 if mode == "bare" else 28  # motor 0 q: LowState payload 4+80, LowCmd payload 4+24
@@ -191,9 +199,7 @@ def round_trip(mode: str, n: int, warmup: int) -> tuple[list[int], list[int]]:
             got.set()
 
     session.declare_subscriber(opts.lowcmd_key, on_cmd)
-    pub = session.declare_publisher(
-        opts.lowstate_key, congestion_control=zenoh.CongestionControl.DROP, priority=zenoh.Priority.REAL_TIME, express=True
-    )
+    pub = fast_publisher(session, opts.lowstate_key)
     proc.start()
     st = LowState.go2()
     rtts: list[int] = []
@@ -238,11 +244,12 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=2000, help="round trips per mode")
     ap.add_argument("--micro-n", type=int, default=5000, help="iterations per micro-benchmark")
     ap.add_argument("--modes", default="bare,codec,hal")
+    ap.add_argument("--cmd-rate-hz", type=float, default=500.0, help="Go2Hal republish rate in the hal mode")
     args = ap.parse_args()
     micro(args.micro_n)
     rtt, cb = {}, {}
     for mode in args.modes.split(","):
-        r, c = round_trip(mode, args.n, warmup=200)
+        r, c = round_trip(mode, args.n, warmup=200, cmd_rate_hz=args.cmd_rate_hz)
         rtt[mode], cb[mode] = np.asarray(r, dtype=np.float64) / 1e3, np.asarray(c, dtype=np.float64) / 1e3
     pct = (50, 90, 99)
 
@@ -257,7 +264,8 @@ def main() -> None:
                 add = f"  {p[0] - np.percentile(base, 50):9.1f}  {p[2] - np.percentile(base, 99):9.1f}"
             print(f"  {mode:<6} {p[0]:8.1f} {p[1]:8.1f} {p[2]:8.1f} {a.max():8.1f}{add}")
 
-    table(f"LowState (1180 B) -> command (812 B) round trip, zenoh loopback, two processes, {args.n} samples (µs)", rtt)
+    title = f"LowState (1180 B) -> command (812 B) round trip, zenoh loopback, two processes, {args.n} samples (µs)"
+    table(title, rtt)
     table("controller side only: callback entry -> put() returned (µs); the deterministic part of what we add", cb)
 
 if __name__ == "__main__":

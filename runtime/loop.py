@@ -269,9 +269,7 @@ class ControlLoop:
             target = (1 - alpha) * self._stand_from + alpha * self.desc.default_pose
             kp, kd = np.full(n, self.desc.stand_kp), np.full(n, self.desc.stand_kd)
         else:  # WALK
-            velocity = np.clip(op.velocity, self.cmd_lo, self.cmd_hi)
-            frame = observation_frame(state.gyro, state.quat, velocity, state.q, state.dq, self._prev_action,
-                                      self.desc.default_pose, self.scale)
+            frame = self.observation_frame(state, op.velocity)
             if not self._walk_started:
                 self.history.reset(frame[None])
                 self._walk_started = True
@@ -288,6 +286,12 @@ class ControlLoop:
         target = self.safety.clamp_targets(target, self._prev_target, state.q, kp)
         self._prev_target = target
         return JointCommand(q=target, dq=zeros, kp=kp, kd=kd, tau_ff=zeros.copy()), action
+
+    def observation_frame(self, state: RobotState, velocity: np.ndarray) -> np.ndarray:
+        """The contract's newest frame from a HAL state: IMU gyro and quaternion, joints, command, last action."""
+        velocity = np.clip(velocity, self.cmd_lo, self.cmd_hi)
+        return observation_frame(state.gyro, state.quat, velocity, state.q, state.dq, self._prev_action,
+                                 self.desc.default_pose, self.scale)
 
     def _record(self, now: float, late: float, state: RobotState | None, op: OperatorInput,
                 cmd: JointCommand | None, action: np.ndarray | None) -> None:

@@ -70,7 +70,8 @@ class CanHal(HardwareInterface):
             if "id" not in m:
                 raise HalError(f"CAN motor for {name} has no 'id'")
             try:
-                self.ranges.append(MitRanges.from_dict({**defaults, **{k: v for k, v in m.items() if k not in _MOTOR_KEYS}}))
+                own = {k: v for k, v in m.items() if k not in _MOTOR_KEYS}
+                self.ranges.append(MitRanges.from_dict({**defaults, **own}))
             except (TypeError, ValueError) as e:
                 raise HalError(f"CAN motor for {name}: {e}") from e
             self.ids.append(int(m["id"]))
@@ -119,7 +120,8 @@ class CanHal(HardwareInterface):
             name="can-mit",
             joint_names=self.joint_names,
             state_rate_hz=1.0 / self.period,
-            notes={"interface": self.interface, "channel": self.channel, "ids": list(self.ids), "imu": self._imu is not None},
+            notes={"interface": self.interface, "channel": self.channel, "ids": list(self.ids),
+                   "imu": self._imu is not None},
         )  # fmt: skip
 
     @property
@@ -133,16 +135,14 @@ class CanHal(HardwareInterface):
         try:
             self._bus = can.Bus(channel=self.channel, interface=self.interface, **self.bus_kwargs)
         except Exception as e:
-            raise HalError(
-                f"cannot open CAN bus {self.interface}:{self.channel}: {e}"
-                + (" (bring it up: ip link set can0 up type can bitrate 1000000)" if self.interface == "socketcan" else "")
-            ) from e
+            hint = " (bring it up: ip link set can0 up type can bitrate 1000000)" * (self.interface == "socketcan")
+            raise HalError(f"cannot open CAN bus {self.interface}:{self.channel}: {e}{hint}") from e
         self._notifier = can.Notifier(self._bus, [self._on_message], timeout=0.05)
         end = time.monotonic() + self.connect_timeout_s
         while time.monotonic() < end and not np.all(np.isfinite(self._reply_t)):
             self._send_all()  # "exit motor mode": harmless, and every motor answers it
             time.sleep(0.02)
-        silent = [f"{self.joint_names[i]} (id {mid})" for i, mid in enumerate(self.ids) if not np.isfinite(self._reply_t[i])]
+        silent = [f"{n} (id {mid})" for n, mid, t in zip(self.joint_names, self.ids, self._reply_t) if t == -np.inf]
         if silent:
             self._shutdown_bus()
             raise HalError(
@@ -239,7 +239,9 @@ class CanHal(HardwareInterface):
     def _send_frames(self, frames: list[bytes]) -> None:
         for i, (mid, data) in enumerate(zip(self.ids, frames)):
             try:
-                self._bus.send(can.Message(arbitration_id=mid, data=data, is_extended_id=False))
+                # A bounded send: with no ACK on the bus (motors unpowered) the kernel queue fills and an unbounded
+                # send would block damp() for ever.
+                self._bus.send(can.Message(arbitration_id=mid, data=data, is_extended_id=False), timeout=0.005)
             except can.CanError:
                 self._stats["send_errors"] += 1
                 continue
@@ -305,7 +307,8 @@ class CanHal(HardwareInterface):
             new_error = bool(r.error) and r.error != self._errors[i]
             self._errors[i] = r.error or 0
         if new_error:
-            self._fault(f"{self.joint_names[i]} (id {r.motor_id}) reports error {r.error}: {AK_ERRORS.get(r.error, '?')}")
+            why = AK_ERRORS.get(r.error, "unknown")
+            self._fault(f"{self.joint_names[i]} (id {r.motor_id}) reports error {r.error}: {why}")
 
     def _shutdown_bus(self) -> None:
         if self._notifier is not None:

@@ -48,8 +48,11 @@ class MitRanges:
     t_reply: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
-        for lo, hi, name in ((self.p_min, self.p_max, "p"), (self.v_min, self.v_max, "v"), (self.kp_min, self.kp_max, "kp"),
-                             (self.kd_min, self.kd_max, "kd"), (self.t_min, self.t_max, "t"), (*self.t_range_reply, "t_reply")):  # fmt: skip
+        pairs = {
+            "p": (self.p_min, self.p_max), "v": (self.v_min, self.v_max), "kp": (self.kp_min, self.kp_max),
+            "kd": (self.kd_min, self.kd_max), "t": (self.t_min, self.t_max), "t_reply": self.t_range_reply,
+        }  # fmt: skip
+        for name, (lo, hi) in pairs.items():
             if not lo < hi:
                 raise ValueError(f"MIT range {name}: min {lo} must be below max {hi}")
 
@@ -132,7 +135,9 @@ def unpack_command(data: bytes, r: MitRanges) -> MitCommand:
     )
 
 
-def pack_reply(motor_id: int, p: float, v: float, tau: float, r: MitRanges, temperature: int = 25, error: int = 0) -> bytes:
+def pack_reply(
+    motor_id: int, p: float, v: float, tau: float, r: MitRanges, temperature: int = 25, error: int = 0
+) -> bytes:
     """The 8-byte CubeMars-style reply (id, p, v, tau, temperature, error); used by the emulator."""
     t_lo, t_hi = r.t_range_reply
     pi = float_to_uint(p, r.p_min, r.p_max, 16)

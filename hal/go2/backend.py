@@ -19,7 +19,10 @@ Design decisions, and why:
 * Owner check: ``enable()`` listens on ``rt/lowcmd`` for ``owner_check_s`` and refuses if anyone else publishes there
   (another controller, or the robot's sport service routed by the bridge). Our own samples carry a zenoh attachment
   with a random session id and the monitor only accepts remote samples, so they are never mistaken for a foreign one.
-  The monitor keeps running while ACTIVE and counts foreign samples in ``stats["foreign_lowcmd"]``.
+  The monitor keeps running while ACTIVE and counts foreign samples in ``stats["foreign_lowcmd"]``. Limit: it sees
+  what reaches our session. With gossip off, a zenoh *peer* does not forward between two other peers, so a second
+  zenoh controller connected to a peer-mode bridge is invisible to us (it is seen when the bridge runs as a router,
+  ``-m router``); DDS writers on the robot are always seen, because the bridge itself republishes them.
 * Frames that fail validation (size, encapsulation header, head, CRC) are dropped and counted by reason; ``read``
   only ever returns a state decoded from a valid frame.
 """
@@ -35,8 +38,20 @@ import numpy as np
 import zenoh
 
 from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
-from unilegs.hal.go2.messages import GO2_LEGS, GO2_MOTOR_NAMES, NUM_MOTORS, FrameError, LowCmd, LowState, Remote
+from unilegs.hal.go2.messages import (
+    GO2_LEGS,
+    GO2_MOTOR_NAMES,
+    LOWCMD_COLS,
+    LOWSTATE_COLS,
+    NUM_MOTORS,
+    FrameError,
+    LowCmd,
+    LowState,
+    Remote,
+)
 from unilegs.hal.go2.transport import ZenohOptions, open_session
+
+_SC = LOWSTATE_COLS
 
 
 def sdk_index_map(joint_names: Sequence[str]) -> np.ndarray:
@@ -164,15 +179,16 @@ class Go2Hal(HardwareInterface):
             st, t, seq = self._state, self._state_t, self._seq
         if st is None:
             return None
-        idx = self._idx
+        m = st.motor_floats[self._idx]  # (12, words): one gather for q, dq, tau_est in description order
+        imu = st.imu_floats.astype(np.float64)
         return RobotState(
             timestamp=t,
-            q=st.q[idx].astype(np.float64),
-            dq=st.dq[idx].astype(np.float64),
-            tau_est=st.tau_est[idx].astype(np.float64),
-            quat=st.quaternion.astype(np.float64),
-            gyro=st.gyroscope.astype(np.float64),
-            accel=st.accelerometer.astype(np.float64),
+            q=m[:, _SC["q"]].astype(np.float64),
+            dq=m[:, _SC["dq"]].astype(np.float64),
+            tau_est=m[:, _SC["tau_est"]].astype(np.float64),
+            quat=imu[0:4],
+            gyro=imu[4:7],
+            accel=imu[7:10],
             foot_contact=st.foot_force[self._foot_idx] > self.contact_threshold,
             seq=seq,
         )
@@ -215,18 +231,20 @@ class Go2Hal(HardwareInterface):
         if self.lifecycle is not Lifecycle.ACTIVE:
             raise HalStateError(f"write() needs ACTIVE, the HAL is {self.lifecycle.value}")
         n = len(self.joint_names)
-        fields = (cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau_ff)
-        if any(np.shape(a) != (n,) for a in fields):
-            raise HalError(f"JointCommand fields must have shape ({n},), got {[np.shape(a) for a in fields]}")
-        if not cmd.is_finite() or np.any(cmd.kp < 0) or np.any(cmd.kd < 0):
+        try:  # rows in LowCmd motor column order: q, dq, tau, kp, kd
+            a = np.array((cmd.q, cmd.dq, cmd.tau_ff, cmd.kp, cmd.kd), dtype=np.float64)
+        except ValueError:
+            a = None
+        if a is None or a.shape != (5, n):
+            raise HalError(f"JointCommand fields must all have shape ({n},)")
+        if not np.isfinite(a).all() or (a[3:] < 0).any():
             self._fault("write() got a non-finite command or negative gains")
             raise HalError("refused a non-finite command or negative gains; the HAL is now damping")
         with self._cmd_lock:
             if self.lifecycle is not Lifecycle.ACTIVE:  # damped by the watchdog meanwhile
                 return
-            t, i = self._target, self._idx
-            t.q[i], t.dq[i], t.kp[i], t.kd[i], t.tau[i] = cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau_ff
-            self._payload = t.encode()
+            self._target.motor_floats[self._idx, 1:6] = a.T  # one scatter into the SDK slots
+            self._payload = self._target.encode()
             self._last_write = time.monotonic()
             self._publish()
 
@@ -259,12 +277,10 @@ class Go2Hal(HardwareInterface):
 
     def _set_damping_frame(self) -> None:
         """Target := kp 0, kd damp_kd, q dq tau 0 on the 12 motors (caller holds _cmd_lock)."""
-        t = self._target
-        for a in (t.q, t.dq, t.kp, t.tau):
-            a[:] = 0.0
-        t.kd[:] = 0.0
-        t.kd[:NUM_MOTORS] = self.damp_kd
-        self._payload = t.encode()
+        mf = self._target.motor_floats
+        mf[:, 1:6] = 0.0
+        mf[:NUM_MOTORS, LOWCMD_COLS["kd"]] = self.damp_kd
+        self._payload = self._target.encode()
 
     def _publish(self) -> None:
         """Put the current payload (caller holds _cmd_lock)."""
@@ -302,8 +318,9 @@ class Go2Hal(HardwareInterface):
         last_write = self._last_write
         if self.state_timeout_s is not None and state_age > self.state_timeout_s:
             self._fault(f"LowState stale for {state_age * 1e3:.0f} ms")
-        elif self.command_timeout_s is not None and last_write is not None and now - last_write > self.command_timeout_s:
-            self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
+        elif self.command_timeout_s is not None and last_write is not None:
+            if now - last_write > self.command_timeout_s:
+                self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
 
     def _fault(self, why: str) -> None:
         with self._state_lock:

@@ -10,8 +10,9 @@ for a 500 Hz republish loop. zlib's C ``crc32`` is the *reflected* variant of th
 bit-mirrored words (each 32-bit word with its 32 bits reversed, stored little-endian) makes it shift the original bits
 MSB first; its register then holds the mirror of the MPEG-2 register, so ``sdk = bitrev32(~zlib.crc32(mirrored))``.
 Mirroring is ``bytes.translate`` (mirror each byte) plus ``array.byteswap`` (reverse the bytes of each word), both C.
-Measured per 808-byte LowCmd (median / p99, 2-core test machine): this 2.3 / 2.5 µs; numpy fancy-index variant
-6.9 / 9.4 µs; 256-entry table loop 129 / 189 µs; the SDK bit loop (``crc32_reference``, kept as the test oracle) 1.8 ms.
+Measured per 808-byte LowCmd (median / p99, 2-core test machine): this 1.6-2.3 / 2.5-3.0 µs (LowState 2.2 / 2.5); a
+numpy fancy-index variant 6.9 / 9.4 µs; the 256-entry table loop 129 / 189 µs; the SDK bit loop (``crc32_reference``,
+the test oracle) 1.8 ms.
 """
 
 from __future__ import annotations

@@ -11,14 +11,15 @@ against the SDK's pack formats: 812 / 1180 bytes, LowCmd motor i at 24 + 36 i, L
 runs on it directly, and CDR <-> C is three byte-slice copies. Every field is a numpy view into one buffer, so a whole
 20-motor column is set with one assignment.
 
-Measured on the 2-core test machine (median / p99 µs per message, 2000-3000 iterations, same payloads):
+Measured on the 2-core test machine (median / p99 µs per message, 2000-5000 iterations, same payloads; numpy
+column from ``benchmarks/bench_go2_wire.py``, pycdr2 from the same harness with the pycdr2 IDL of the tests):
 
     =========================================  ==============  ===============
     per message                                numpy (chosen)  pycdr2 1.0.0
     =========================================  ==============  ===============
-    LowCmd new + fill 12 motors + encode + CRC   7.5 / 10.1      110 / 192
-    LowCmd reused buffer, fill + encode + CRC    3.9 / 5.7       (n/a)
-    LowState decode + CRC check + q/dq/tau/quat  9.6 / 13.2      159 / 898
+    LowCmd new + fill 12 motors + encode + CRC   8.9 / 15.8      110 / 192
+    LowCmd reused buffer, fill + encode + CRC    4.0 / 6.2       (n/a)
+    LowState decode + CRC check + q/dq/tau/imu   9.2 / 12.9      159 / 898
     =========================================  ==============  ===============
 
 pycdr2 builds and walks Python objects field by field (20 nested structs, arrays as lists) and still needs the C image
@@ -33,6 +34,7 @@ from __future__ import annotations
 
 import struct
 from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
@@ -221,17 +223,55 @@ class Remote:
 # ---- messages -----------------------------------------------------------------------------------------------------
 
 
+# Whole-motor float views: every motor struct is a run of 32-bit words (C image), so the 20 motors are a (20, words)
+# float32 matrix and one fancy-indexed read or write moves a whole command / state. Word 0 holds the mode byte and
+# its padding: never write that column as a float.
+LOWCMD_MOTOR_WORDS = 9  # 36 bytes from C offset 24
+LOWCMD_COLS = {"q": 1, "dq": 2, "tau": 3, "kp": 4, "kd": 5}
+LOWSTATE_MOTOR_WORDS = 12  # 48 bytes from C offset 80
+LOWSTATE_COLS = {"q": 1, "dq": 2, "ddq": 3, "tau_est": 4, "q_raw": 5, "dq_raw": 6, "ddq_raw": 7}
+
+
+class _lazy:
+    """Like ``functools.cached_property`` without its per-access lock (Python 3.11): ~3 µs saved per view, and a
+    decode touches several. A non-data descriptor: after the first access the instance attribute shadows it."""
+
+    def __init__(self, fn: Callable[[Any], Any]) -> None:
+        self.fn, self.name = fn, fn.__name__
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: Any, owner: type | None = None) -> Any:
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.fn(obj)
+        return value
+
+
+def _motor_view(field: str) -> _lazy:
+    """A (20,) view of one per-motor field, in SDK slot order."""
+    return _lazy(lambda self: self._arr[self._motor_field][0][field])
+
+
+def _imu_view(field: str) -> _lazy:
+    return _lazy(lambda self: self._arr["imu_state"][0][field])
+
+
 class _Message:
-    """One C struct image in a numpy buffer; subclasses name the views."""
+    """One C struct image in a numpy buffer; subclasses name the views (created on first use: decoding is hot)."""
 
     _dtype: np.dtype
     _size: int
-    _kind: str
 
     def __init__(self, image: bytearray | None = None) -> None:
         self._image = bytearray(self._size) if image is None else image
         self._arr = np.frombuffer(self._image, dtype=self._dtype, count=1)
-        self.rec = self._arr[0]  # structured access to every field, e.g. msg.rec["bms_cmd"]["off"]
+
+    @_lazy
+    def rec(self) -> np.void:
+        """Structured access to every field, e.g. ``msg.rec["bms_cmd"]["off"]`` (a view: assignable)."""
+        return self._arr[0]
 
     @property
     def c_image(self) -> bytes:
@@ -244,21 +284,39 @@ class _Message:
     def _seal(self) -> None:
         self._arr["crc"] = crc32_struct(self._image)
 
+    @_lazy
+    def wireless_remote(self) -> np.ndarray:
+        return self._arr["wireless_remote"][0]
+
+    @property
+    def remote(self) -> Remote:
+        return Remote.from_bytes(self.wireless_remote)
+
+    @remote.setter
+    def remote(self, value: Remote) -> None:
+        self.wireless_remote[:] = np.frombuffer(value.to_bytes(), dtype=np.uint8)
+
 
 class LowCmd(_Message):
     """``unitree_go LowCmd_``. Per-motor fields are (20,) views in SDK slot order; assign into them."""
 
-    _dtype, _size, _kind = LOWCMD_C, LOWCMD_SIZE, "LowCmd"
+    _dtype, _size, _motor_field = LOWCMD_C, LOWCMD_SIZE, "motor_cmd"
 
-    def __init__(self, image: bytearray | None = None) -> None:
-        super().__init__(image)
-        m = self._arr["motor_cmd"][0]
-        self.mode, self.q, self.dq, self.tau, self.kp, self.kd = (m[f] for f in ("mode", "q", "dq", "tau", "kp", "kd"))
-        self.wireless_remote = self._arr["wireless_remote"][0]
+    mode = _motor_view("mode")
+    q = _motor_view("q")
+    dq = _motor_view("dq")
+    tau = _motor_view("tau")
+    kp = _motor_view("kp")
+    kd = _motor_view("kd")
+
+    @_lazy
+    def motor_floats(self) -> np.ndarray:
+        """(20, 9) float32 view of motor_cmd, columns ``LOWCMD_COLS``; column 0 is the mode byte: do not write it."""
+        return np.frombuffer(self._image, dtype="<f4", count=20 * LOWCMD_MOTOR_WORDS, offset=24).reshape(20, -1)
 
     @classmethod
     def go2(cls) -> LowCmd:
-        """The frame every Go2 command starts from: head FE EF, LOWLEVEL, servo mode on the 12 legs, slots 12..19 zero."""
+        """Every Go2 command starts from this: head FE EF, LOWLEVEL, servo mode on the 12 legs, slots 12..19 zero."""
         cmd = cls()
         cmd._arr["head"] = HEAD
         cmd._arr["level_flag"] = LOWLEVEL
@@ -282,18 +340,28 @@ class LowCmd(_Message):
 class LowState(_Message):
     """``unitree_go LowState_``. Per-motor fields are (20,) views in SDK slot order."""
 
-    _dtype, _size, _kind = LOWSTATE_C, LOWSTATE_SIZE, "LowState"
+    _dtype, _size, _motor_field = LOWSTATE_C, LOWSTATE_SIZE, "motor_state"
 
-    def __init__(self, image: bytearray | None = None) -> None:
-        super().__init__(image)
-        m = self._arr["motor_state"][0]
-        self.mode, self.q, self.dq, self.ddq, self.tau_est = (m[f] for f in ("mode", "q", "dq", "ddq", "tau_est"))
-        imu = self._arr["imu_state"][0]
-        self.quaternion, self.gyroscope, self.accelerometer, self.rpy = (
-            imu[f] for f in ("quaternion", "gyroscope", "accelerometer", "rpy")
-        )  # quaternion is (w, x, y, z)
-        self.foot_force = self._arr["foot_force"][0]
-        self.wireless_remote = self._arr["wireless_remote"][0]
+    mode = _motor_view("mode")
+    q = _motor_view("q")
+    dq = _motor_view("dq")
+    ddq = _motor_view("ddq")
+    tau_est = _motor_view("tau_est")
+    quaternion = _imu_view("quaternion")  # (w, x, y, z)
+    gyroscope = _imu_view("gyroscope")
+    accelerometer = _imu_view("accelerometer")
+    rpy = _imu_view("rpy")
+    foot_force = _lazy(lambda self: self._arr["foot_force"][0])
+
+    @_lazy
+    def motor_floats(self) -> np.ndarray:
+        """(20, 12) float32 view of motor_state, columns ``LOWSTATE_COLS``; column 0 is the mode byte."""
+        return np.frombuffer(self._image, dtype="<f4", count=20 * LOWSTATE_MOTOR_WORDS, offset=80).reshape(20, -1)
+
+    @_lazy
+    def imu_floats(self) -> np.ndarray:
+        """(13,) float32 view: quaternion (w, x, y, z) 0:4, gyroscope 4:7, accelerometer 7:10, rpy 10:13."""
+        return np.frombuffer(self._image, dtype="<f4", count=13, offset=24)
 
     @classmethod
     def go2(cls) -> LowState:
@@ -311,14 +379,6 @@ class LowState(_Message):
     @tick.setter
     def tick(self, value: int) -> None:
         self._arr["tick"] = value & 0xFFFFFFFF
-
-    @property
-    def remote(self) -> Remote:
-        return Remote.from_bytes(self.wireless_remote)
-
-    @remote.setter
-    def remote(self, value: Remote) -> None:
-        self.wireless_remote[:] = np.frombuffer(value.to_bytes(), dtype=np.uint8)
 
     def encode(self) -> bytes:
         """Set the CRC and return the 1180-byte zenoh payload (what the robot, or an emulator, publishes)."""

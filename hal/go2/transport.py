@@ -102,8 +102,9 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
     default_listen = [loopback(opts.port)] if opts.serve else []
     if opts.mode == "client":
         default_listen = []
-    put("connect/endpoints", list(opts.connect) if opts.connect is not None else default_connect, opts.connect is not None)
-    put("listen/endpoints", list(opts.listen) if opts.listen is not None else default_listen, opts.listen is not None)
+    connect, listen = opts.connect, opts.listen
+    put("connect/endpoints", list(connect) if connect is not None else default_connect, connect is not None)
+    put("listen/endpoints", list(listen) if listen is not None else default_listen, listen is not None)
     put("scouting/multicast/enabled", bool(opts.multicast_scouting), opts.multicast_scouting is not None)
     put("scouting/gossip/enabled", bool(opts.gossip), opts.gossip is not None)
     # A peer retries a connect endpoint that is not up yet in the background; retry every 0.5 s, not up to 4 s,

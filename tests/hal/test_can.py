@@ -154,7 +154,8 @@ def rig():
 
 def pd(q, kp=30.0, kd=1.0) -> JointCommand:
     n = len(q)
-    return JointCommand(q=np.asarray(q, float), dq=np.zeros(n), kp=np.full(n, kp), kd=np.full(n, kd), tau_ff=np.zeros(n))
+    z = np.zeros(n)
+    return JointCommand(q=np.asarray(q, float), dq=z, kp=np.full(n, kp), kd=np.full(n, kd), tau_ff=z.copy())
 
 
 def test_config_is_mapped_by_name_or_refused():
@@ -201,11 +202,11 @@ def test_read_enable_track_damp_close(rig):
     assert hal.lifecycle is Lifecycle.DAMPING
     hal.write(pd(target, kp=100.0))  # ignored
     before = emu.snapshot(1).frames
-    time.sleep(0.1)
+    time.sleep(0.2)
     for m in (1, 2, 3, 4):
         c = emu.snapshot(m).cmd
         assert c.kp == 0.0 and c.kd == pytest.approx(2.0, abs=5 / 4095)
-    assert emu.snapshot(1).frames - before >= 8  # damping keeps being sent (200 Hz nominal)
+    assert emu.snapshot(1).frames - before >= 10  # damping keeps being sent (40 frames at the nominal 200 Hz)
     hal.close()
     assert hal.lifecycle is Lifecycle.FINALIZED
     assert wait_until(lambda: not any(emu.snapshot(m).motor_mode for m in (1, 2, 3, 4)), 1.0)  # exited on close

@@ -248,6 +248,18 @@ def test_lowstate_round_trip_and_views():
     assert back.remote == Remote.pressing("A", ly=0.5)
 
 
+def test_motor_float_views_alias_the_named_fields():
+    cmd = LowCmd.go2()
+    cmd.motor_floats[7, 1:6] = (1.0, 2.0, 3.0, 4.0, 5.0)  # q, dq, tau, kp, kd of slot 7
+    assert (cmd.q[7], cmd.dq[7], cmd.tau[7], cmd.kp[7], cmd.kd[7]) == (1.0, 2.0, 3.0, 4.0, 5.0)
+    assert cmd.mode[7] == 1 and cmd.mode[8] == 1  # the mode bytes are untouched
+    st = filled_lowstate()
+    np.testing.assert_array_equal(st.motor_floats[:, 1], st.q)
+    np.testing.assert_array_equal(st.motor_floats[:, 4], st.tau_est)
+    np.testing.assert_array_equal(st.imu_floats[0:4], st.quaternion)
+    np.testing.assert_array_equal(st.imu_floats[7:10], st.accelerometer)
+
+
 # ---- rejected frames -------------------------------------------------------------------------------------------------
 
 
@@ -332,18 +344,19 @@ def test_pycdr2_serialises_the_same_bytes():
         ("motor_cmd", array[MotorCmd_, 20], lambda: [MotorCmd_() for _ in range(20)]), ("bms_cmd", BmsCmd_, BmsCmd_),
         ("wireless_remote", array[uint8, 40], zeros(40)), ("led", array[uint8, 12], zeros(12)),
         ("fan", array[uint8, 2], zeros(2)), ("gpio", uint8, 0), ("reserve", uint32, 0), ("crc", uint32, 0)])
-    IMU_ = idl("IMUState_", [("quaternion", array[float32, 4], zeros(4, 0.0)), ("gyroscope", array[float32, 3], zeros(3, 0.0)),
-                            ("accelerometer", array[float32, 3], zeros(3, 0.0)), ("rpy", array[float32, 3], zeros(3, 0.0)),
-                            ("temperature", int8, 0)])
+    IMU_ = idl("IMUState_", [(f, array[float32, k], zeros(k, 0.0)) for f, k in
+                             (("quaternion", 4), ("gyroscope", 3), ("accelerometer", 3), ("rpy", 3))]
+               + [("temperature", int8, 0)])
     MotorState_ = idl("MotorState_", [("mode", uint8, 0)] + [(f, float32, 0.0) for f in
                       ("q", "dq", "ddq", "tau_est", "q_raw", "dq_raw", "ddq_raw")]
                       + [("temperature", int8, 0), ("lost", uint32, 0), ("reserve", array[uint32, 2], zeros(2))])
-    Bms_ = idl("BmsState_", [("version_high", uint8, 0), ("version_low", uint8, 0), ("status", uint8, 0), ("soc", uint8, 0),
-                             ("current", int32, 0), ("cycle", uint16, 0), ("bq_ntc", array[int8, 2], zeros(2)),
+    Bms_ = idl("BmsState_", [(f, uint8, 0) for f in ("version_high", "version_low", "status", "soc")]
+               + [("current", int32, 0), ("cycle", uint16, 0), ("bq_ntc", array[int8, 2], zeros(2)),
                              ("mcu_ntc", array[int8, 2], zeros(2)), ("cell_vol", array[uint16, 15], zeros(15))])
     LowState_ = idl("LowState_", head + [
         ("imu_state", IMU_, IMU_), ("motor_state", array[MotorState_, 20], lambda: [MotorState_() for _ in range(20)]),
-        ("bms_state", Bms_, Bms_), ("foot_force", array[int16, 4], zeros(4)), ("foot_force_est", array[int16, 4], zeros(4)),
+        ("bms_state", Bms_, Bms_), ("foot_force", array[int16, 4], zeros(4)),
+        ("foot_force_est", array[int16, 4], zeros(4)),
         ("tick", uint32, 0), ("wireless_remote", array[uint8, 40], zeros(40)), ("bit_flag", uint8, 0),
         ("adc_reel", float32, 0.0), ("temperature_ntc1", int8, 0), ("temperature_ntc2", int8, 0),
         ("power_v", float32, 0.0), ("power_a", float32, 0.0), ("fan_frequency", array[uint16, 4], zeros(4)),

@@ -49,7 +49,9 @@ class FakeRobot:
         self.session = open_session(self.opts)
         self.pub = self.session.declare_publisher(self.opts.lowstate_key)
         self.cmds: list[bytes] = []
-        self.sub = self.session.declare_subscriber(self.opts.lowcmd_key, lambda s: self.cmds.append(s.payload.to_bytes()))
+        self.sub = self.session.declare_subscriber(
+            self.opts.lowcmd_key, lambda s: self.cmds.append(s.payload.to_bytes())
+        )
         self.state = LowState.go2()
         self.state.q[:] = 0.1 * np.arange(20)  # slot i reads 0.1 i
         self.state.foot_force[:] = (100, 0, 100, 0)  # FR, FL, RR, RL
@@ -106,7 +108,8 @@ def hal_factory():
 
 def cmd(q, kp=20.0, kd=0.5) -> JointCommand:
     n = len(q)
-    return JointCommand(q=np.asarray(q, float), dq=np.zeros(n), kp=np.full(n, kp), kd=np.full(n, kd), tau_ff=np.zeros(n))
+    z = np.zeros(n)
+    return JointCommand(q=np.asarray(q, float), dq=z, kp=np.full(n, kp), kd=np.full(n, kd), tau_ff=z.copy())
 
 
 # ---- wire round trip between two processes ---------------------------------------------------------------------------
@@ -214,7 +217,8 @@ def test_read_maps_by_name_and_rejects_bad_frames(robot, hal_factory):
     s1 = hal.read()
     np.testing.assert_allclose(s1.q, 0.1 * np.array(ISAAC_TO_SDK), rtol=1e-6)  # FL_hip reads SDK slot 3
     np.testing.assert_array_equal(s1.quat, [1, 0, 0, 0])
-    assert list(s1.foot_contact) == [False, True, False, True]  # foot_force (FR 100, FL 0, RR 100, RL 0) in FL, FR, RL, RR order
+    # foot_force is FR 100, FL 0, RR 100, RL 0; the description's feet are FL, FR, RL, RR
+    assert list(s1.foot_contact) == [False, True, False, True]
     assert hal.remote.pressed("start") and hal.remote.velocity_command() == (0.5, -0.0, -0.0)
     assert wait_until(lambda: hal.read().seq > s1.seq)
     assert hal.read().timestamp > s1.timestamp
@@ -395,7 +399,8 @@ def test_tls_link_with_a_self_signed_certificate(tmp_path):
     name = lambda cn: x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])  # noqa: E731
     ca_key, key = ec.generate_private_key(ec.SECP256R1()), ec.generate_private_key(ec.SECP256R1())
     ca = cert(name("unilegs test ca"), name("unilegs test ca"), ca_key.public_key(), ca_key, True)
-    srv = cert(name("robot"), ca.subject, key.public_key(), ca_key, False, [x509.IPAddress(ipaddress.ip_address("127.0.0.1"))])
+    loopback_san = [x509.IPAddress(ipaddress.ip_address("127.0.0.1"))]
+    srv = cert(name("robot"), ca.subject, key.public_key(), ca_key, False, loopback_san)
     pem = serialization.Encoding.PEM
     (tmp_path / "ca.pem").write_bytes(ca.public_bytes(pem))
     (tmp_path / "srv.pem").write_bytes(srv.public_bytes(pem))

@@ -1,0 +1,83 @@
+"""Terrain tiles, the height query against MuJoCo's own height field, and the curriculum rule."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from unilegs.mjcf import build_model
+from unilegs.robot import load_robot
+from unilegs.training.presets import load_config
+from unilegs.training.terrain import Curriculum, build_terrain, column_types, make_tile
+
+
+def tcfg(**over):
+    cfg = load_config("cpu")["terrain"]
+    cfg.update({"tile_size": 4.0, "num_levels": 3, "num_cols": 7, "border": 1.0, "resolution": 0.05,
+                "kind": "mixed", **over})
+    return cfg
+
+
+def test_tiles():
+    cfg, rng = tcfg(), np.random.default_rng(0)
+    n, leg = 80, 0.4                                     # 4 m tile at 0.05 m
+    up = make_tile("slope_up", 1.0, n, cfg, leg, rng)
+    grad = np.abs(np.diff(up[n // 2, :n // 4])) / 0.05  # left ramp of the middle row
+    np.testing.assert_allclose(grad, np.tan(np.radians(25.0)), rtol=1e-6)
+    easy = make_tile("slope_up", 0.0, n, cfg, leg, rng)
+    assert np.isclose(np.abs(np.diff(easy[n // 2, :n // 4])).max() / 0.05, np.tan(np.radians(5.0)))
+    down = make_tile("stairs_down", 0.5, n, cfg, leg, rng)
+    steps = np.unique(np.round(down[n // 2], 9))
+    np.testing.assert_allclose(np.diff(steps), 0.2 * leg)  # step height 0.1 + 0.5 (0.3 - 0.1) = 0.2 x leg
+    gaps = make_tile("gaps", 1.0, n, cfg, leg, rng)
+    assert gaps.min() == -1.0 and gaps[n // 2, n // 2] == 0.0 and gaps[0, 0] == 0.0
+    rough = make_tile("rough", 1.0, n, cfg, leg, rng)
+    assert 0.05 < np.abs(rough).max() <= 0.06 and rough[n // 2, n // 2] == 0.0
+    for kind in ("slope_up", "stairs_up", "rough"):   # every tile meets its neighbours at height 0 on the border
+        assert np.abs(make_tile(kind, 1.0, n, cfg, leg, rng)[0]).max() < 0.07
+
+
+def test_column_types_follow_proportions():
+    cols = column_types(tcfg(num_cols=10))
+    assert len(cols) == 10 and cols.count("stairs_up") == 2 and cols.count("flat") == 1
+    assert column_types(tcfg(kind="rough")) == ["rough"] * 7
+
+
+def test_height_query_matches_mujoco_height_field():
+    desc = load_robot("go2")
+    grid = build_terrain(tcfg(), desc.leg_length, np.random.default_rng(0))
+    model = build_model(desc, grid.field)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(-grid.field.size / 2 + 0.5, grid.field.size / 2 - 0.5, size=(300, 2))
+    floor = model.geom("floor").id
+    geomid = np.zeros(1, np.int32)
+    errs = []
+    for x, y in xy:
+        d = mujoco.mj_ray(model, data, np.array([x, y, 5.0]), np.array([0, 0, -1.0]), None, 1, -1, geomid)
+        assert geomid[0] == floor
+        errs.append(abs((5.0 - d) - grid.height_at(np.array(x), np.array(y))))
+    errs = np.array(errs)
+    assert np.mean(errs < 1e-3) > 0.95 and errs.max() < 0.01  # bilinear vs triangles: off only at step edges
+    # tile centres are the spawn platforms
+    c = grid.centers[1, 3]
+    assert abs(grid.height_at(c[0], c[1]) - grid.platform_z[1, 3]) < 1e-9
+
+
+def test_curriculum_rule():
+    grid = build_terrain(tcfg(), 0.4, np.random.default_rng(0))
+    cur = Curriculum(grid, tcfg(max_init_level=0), 4, np.random.default_rng(0))
+    assert np.all(cur.levels == 0)
+    ids = np.arange(4)
+    cur.levels[:] = [1, 1, 1, 2]
+    # walked: far (up), too little for the command (down), in between (stay), far from the top level (random)
+    cur.update(ids, walked=np.array([2.5, 0.5, 1.5, 3.0]), commanded=np.array([1.0, 10.0, 2.0, 10.0]))
+    assert list(cur.levels[:3]) == [2, 0, 1] and 0 <= cur.levels[3] < 3
+    sp = cur.spawn(ids)
+    assert sp.shape == (4, 3) and np.all(np.abs(sp[:, :2] - grid.centers[cur.levels, cur.cols]) <= 0.5 + 1e-9)
+
+
+def test_flat_is_a_plane():
+    grid = build_terrain(tcfg(kind="flat"), 0.4, np.random.default_rng(0))
+    assert grid.field is None and np.all(grid.height_at(np.ones(3), np.zeros(3)) == 0)

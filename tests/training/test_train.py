@@ -1,0 +1,95 @@
+"""Configs and models, a 2-iteration PPO run that writes checkpoints, resume, evaluation on a tiny budget, plotting."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+import torch
+from tensordict import TensorDict
+
+from unilegs.robot import load_robot
+from unilegs.training.cli import eval_main, train_main
+from unilegs.training.evaluate import evaluate_policy, load_teacher
+from unilegs.training.models import LayerNormMLPModel
+from unilegs.training.presets import load_config, to_toml
+from unilegs.training.stance import standing_action, standing_height
+
+
+def test_presets_resolve_and_round_trip():
+    cpu, paper = load_config("cpu"), load_config("paper")
+    assert cpu["env"]["num_envs"] == 256 and cpu["actor"]["hidden_dims"] == [256, 128, 64]
+    assert cpu["actor"]["distribution_cfg"]["init_std"] == 0.5
+    assert paper["actor"]["hidden_dims"] == [1024, 768, 512, 256, 128] == paper["critic"]["hidden_dims"]
+    assert paper["actor"]["class_name"] == "unilegs.training.models:LayerNormMLPModel"
+    assert paper["env"]["num_envs"] == 4096 and paper["randomization"]["obs_noise"]["enabled"]
+    assert cpu["runner"]["obs_groups"] == {"actor": ["policy"], "critic": ["critic"]}
+    for cfg in (cpu, paper):
+        assert tomllib.loads(to_toml(cfg)) == cfg
+    with pytest.raises(ValueError, match="unknown training preset"):
+        load_config("gpu-cluster")
+
+
+def test_layernorm_model_has_a_layernorm_after_each_hidden_layer():
+    obs = TensorDict({"policy": torch.zeros(3, 20)}, batch_size=[3])
+    m = LayerNormMLPModel(obs, {"actor": ["policy"]}, "actor", 4, hidden_dims=[32, 16], obs_normalization=True,
+                          distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
+    kinds = [type(x).__name__ for x in m.mlp]
+    assert kinds == ["Linear", "LayerNorm", "ELU", "Linear", "LayerNorm", "ELU", "Linear"]
+    assert m(obs).shape == (3, 4)
+    torch.jit.script(m.as_jit())  # rsl_rl's export path still works
+
+
+def test_standing_action_holds_the_trunk_up():
+    desc = load_robot("go2")
+    a = standing_action(desc)
+    assert np.all(np.abs(a) <= 1.0)
+    assert standing_height(desc, a) > 0.9 * desc.base_height
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    rc = train_main(["teacher", "--robot", "go2", "--iterations", "2", "--out", str(out), "--envs", "16"])
+    assert rc == 0
+    return out
+
+
+def test_ppo_smoke_writes_checkpoints_and_config(run_dir):
+    names = sorted(p.name for p in run_dir.iterdir())
+    assert "config.toml" in names and "model_0.pt" in names and "model_1.pt" in names
+    assert any(n.startswith("events.out.tfevents") for n in names)
+    cfg = tomllib.loads((run_dir / "config.toml").read_text())
+    assert cfg["robot"] == "go2" and cfg["env"]["num_envs"] == 16 and cfg["preset"] == "cpu"
+    ck = torch.load(run_dir / "model_1.pt", weights_only=False)
+    assert ck["iter"] == 1 and "actor_state_dict" in ck and "critic_state_dict" in ck
+
+
+def test_resume_continues_from_the_newest_checkpoint(run_dir):
+    assert train_main(["teacher", "--robot", "go2", "--iterations", "1", "--out", str(run_dir), "--resume"]) == 0
+    assert (run_dir / "model_2.pt").is_file()
+
+
+def test_eval_on_a_tiny_budget(run_dir, capsys):
+    desc, act, _ = load_teacher(run_dir / "model_1.pt")
+    cmds = ((0.5, 0.0, 0.0), (0.0, 0.0, 0.0))
+    res = evaluate_policy(desc, act, episodes=1, commands=cmds)
+    again = evaluate_policy(desc, act, episodes=1, commands=cmds)
+    assert res["return"] == again["return"]  # fixed seeds, deterministic policy
+    assert res["episodes"] == 2 and 0.0 <= res["tracking"] <= 1.0 and 0.0 <= res["fall_rate"] <= 1.0
+    assert [c["command"] for c in res["per_command"]] == [list(c) for c in cmds]
+    # a policy that stands still tracks the zero command well and the 0.5 m/s one badly
+    stand = standing_action(desc)
+    res = evaluate_policy(desc, lambda o: np.tile(stand, (len(o), 1)), episodes=1, commands=cmds)
+    zero, walk = res["per_command"][1], res["per_command"][0]
+    assert zero["tracking"] > 0.95 and walk["tracking"] < 0.5 and zero["fall"] == 0.0
+    assert 0.4 < walk["lin_vel_error"] < 0.6
+
+
+def test_plot(run_dir, tmp_path):
+    out = tmp_path / "curves.png"
+    assert train_main(["plot", "--runs", str(run_dir), "--out", str(out), "--smooth", "1"]) == 0
+    data = out.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
+    assert (tmp_path / "curves.csv").read_text().startswith("run,iteration,value\ngo2,")

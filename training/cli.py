@@ -1,0 +1,84 @@
+"""Command lines: ``unilegs-train teacher|plot`` and ``unilegs-eval teacher``.
+
+    unilegs-train teacher --robot a1 [--preset cpu|paper] [--iterations N] [--resume] [--terrain flat|rough|mixed]
+                          [--out DIR] [--seed S] [--envs N]
+    unilegs-train plot --runs DIR [DIR ...] [--out PNG] [--tag Train/mean_reward]
+    unilegs-eval teacher --robot a1 --checkpoint PATH [--terrain flat|rough] [--episodes N] [--seed S] [--json PATH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from unilegs.robot import available_robots
+
+
+def _train_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="unilegs-train", description="Train UniLegs teachers (PPO) and plot runs.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("teacher", help="train a PPO teacher for one robot")
+    t.add_argument("--robot", required=True, choices=available_robots())
+    t.add_argument("--preset", default="cpu", help="cpu | paper | path to a .toml preset (default cpu)")
+    t.add_argument("--iterations", type=int, default=None, help="PPO iterations (default: the preset's)")
+    t.add_argument("--resume", action="store_true", help="continue the newest checkpoint in --out")
+    t.add_argument("--terrain", choices=("flat", "rough", "mixed"), default=None, help="default: the preset's")
+    t.add_argument("--out", default=None, help="run directory (default runs/teacher/<robot>-<preset>)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--envs", type=int, default=None, help="number of parallel envs (default: the preset's)")
+    pl = sub.add_parser("plot", help="plot the training curves of runs (the paper's Fig. 2)")
+    pl.add_argument("--runs", nargs="+", required=True, help="run directories (one curve each)")
+    pl.add_argument("--out", default="runs/teacher_curves.png")
+    pl.add_argument("--tag", default="Train/mean_reward", help="TensorBoard scalar to plot")
+    pl.add_argument("--smooth", type=int, default=10, help="moving-average window (iterations)")
+    return p
+
+
+def train_main(argv: list[str] | None = None) -> int:
+    args = _train_parser().parse_args(argv)
+    if args.cmd == "teacher":
+        from unilegs.training.train import train
+
+        over = {"env": {"num_envs": args.envs}} if args.envs else None
+        run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over)
+        print(f"unilegs-train: done; checkpoints and logs in {run}")
+        return 0
+    from unilegs.training.plot import plot_runs
+
+    out = plot_runs(args.runs, args.out, args.tag, args.smooth)
+    print(f"unilegs-train plot: wrote {out} and {Path(out).with_suffix('.csv')}")
+    return 0
+
+
+def _eval_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="unilegs-eval", description="Evaluate a policy on fixed seeds and commands.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("teacher", help="evaluate a teacher checkpoint (deterministic: the action mean)")
+    t.add_argument("--robot", required=True, choices=available_robots())
+    t.add_argument("--checkpoint", required=True)
+    t.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    return p
+
+
+def eval_main(argv: list[str] | None = None) -> int:
+    args = _eval_parser().parse_args(argv)
+    from unilegs.training.evaluate import evaluate_policy, format_result, load_teacher
+
+    desc, act, cfg = load_teacher(args.checkpoint, args.robot)
+    if cfg.get("robot") not in (None, args.robot):
+        print(f"unilegs-eval: checkpoint was trained for {cfg['robot']!r}, not {args.robot!r}", file=sys.stderr)
+        return 2
+    res = evaluate_policy(desc, act, terrain=args.terrain, episodes=args.episodes, seed=args.seed)
+    print(format_result(f"{desc.name} teacher {args.checkpoint} on {args.terrain}", res))
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(train_main())

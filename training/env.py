@@ -1,0 +1,373 @@
+"""``LocomotionEnv``: N envs of one robot on a ``mujoco.batch.Batch``, behind rsl-rl-lib 5.5.1's ``VecEnv``.
+
+One policy step (50 Hz), top to bottom:
+
+1. clip the actions to [-1, 1] and map them to joint targets with the contract's ``ActionMapping``;
+2. ``decimation`` (4) physics steps at 200 Hz, each with our PD (``unilegs.contract.pd_torque``, the description's
+   kp/kd scaled per env by the actuator-strength randomisation) evaluated on the current joint state, exactly as a
+   motor driver (and the sim HAL) does; MuJoCo only integrates torque motors;
+3. read the state, compute the reward terms (``unilegs.training.rewards``) and the terminations (tilt, trunk height,
+   non-finite state) and time-outs;
+4. advance commands and pushes, auto-reset the finished envs (curriculum, new physical parameters, new state);
+5. build the observations: ``policy`` = the contract's frame (``observation_frame`` from the ``imu_gyro`` /
+   ``imu_quat`` sensors, as ``unilegs.hal.sim.SimRobot`` reads them) stacked by ``ObservationHistory`` (H = 5, oldest
+   first, a reset fills every slot), and ``critic`` = ``policy`` + privileged state.
+
+Sensor timing is the HAL's: after ``mj_step`` MuJoCo's sensors describe the state before the last physics step, and
+both the HAL and this env read them right after stepping. After ``set_state`` or a reset, ``mj_forward`` makes them
+describe the state just written (again as the HAL's ``reset``).
+
+Everything is vectorised numpy over envs (no per-env Python loops); the only per-physics-step Python work is the PD.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import mujoco.batch
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from unilegs.contract import ActionMapping, ObservationHistory, ObservationLayout, initial_action, observation_frame, \
+    pd_torque, projected_gravity
+from unilegs.mjcf import build_model, home_qpos
+from unilegs.robot import RobotDescription
+from unilegs.training.commands import CommandSampler
+from unilegs.training.randomization import DomainRandomizer
+from unilegs.training.rewards import RewardFunction, RewardState
+from unilegs.training.terrain import Curriculum, build_terrain
+
+TOUCH_THRESHOLD_N = 1.0  # the sim HAL's contact threshold
+LIN_VEL_SCALE = 2.0      # critic: body linear velocity scale (legged_gym's)
+
+
+def quat_rotate_inverse(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """R(quat)^T v for (N, 4) quaternions (w, x, y, z) and (N, 3) vectors: world -> body frame."""
+    w, u = quat[:, :1], quat[:, 1:]
+    return v * (2.0 * w * w - 1.0) - 2.0 * w * np.cross(u, v) + 2.0 * u * np.sum(u * v, axis=1, keepdims=True)
+
+
+def _index(addrs: np.ndarray) -> slice | np.ndarray:
+    """A slice when the addresses are consecutive (a view, no copy), else the index array."""
+    if np.all(np.diff(addrs) == 1):
+        return slice(int(addrs[0]), int(addrs[-1]) + 1)
+    return addrs
+
+
+class LocomotionEnv(VecEnv):
+    """Vectorised locomotion env of one robot; see the module docstring for the step.
+
+    Args:
+        desc: the robot description.
+        cfg: a resolved training config (``unilegs.training.presets.load_config``).
+        num_envs: overrides ``cfg["env"]["num_envs"]``.
+        seed: seeds every random draw of the env (same seed, same config: identical rollouts).
+    """
+
+    def __init__(self, desc: RobotDescription, cfg: dict, num_envs: int | None = None, seed: int = 0,
+                 device: str = "cpu") -> None:
+        env_cfg = cfg["env"]
+        self.desc, self.cfg = desc, cfg
+        self.num_envs = int(num_envs or env_cfg["num_envs"])
+        self.num_actions = desc.num_joints
+        self.device = device
+        self.rng = np.random.default_rng(seed)
+        self.dt = 1.0 / desc.control_hz
+        self.decimation = desc.control_decimation
+        self.episode_length_s = float(env_cfg["episode_length_s"])
+        self.max_episode_length = int(round(self.episode_length_s / self.dt))
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+
+        # ---- model and batch ---------------------------------------------------------------------------------------
+        self.terrain = build_terrain(cfg["terrain"], desc.leg_length, self.rng)
+        self.model = build_model(desc, self.terrain.field, knee_collision=bool(env_cfg.get("knee_collision", True)))
+        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=int(env_cfg.get("nthread", 0)))
+        m = self.model
+        self._qidx = _index(np.array([m.joint(n).qposadr[0] for n in desc.joint_names]))
+        self._vidx = _index(np.array([m.joint(n).dofadr[0] for n in desc.joint_names]))
+        self._aidx = _index(np.array([m.actuator(n).id for n in desc.joint_names]))
+        self._quat_s, self._gyro_s = self._sensor("imu_quat"), self._sensor("imu_gyro")
+        touch = [self.model.sensor(f"{leg.name}_foot_touch").adr[0] for leg in desc.legs]
+        self._touch = np.array(touch)
+        self._feet = np.array([m.site(f).id for f in desc.foot_names])
+        self.foot_radius = np.array([leg.foot_radius for leg in desc.legs])
+        self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
+        self.ctrl, self.sensordata = self.batch.bind("ctrl"), self.batch.bind("sensordata")
+        self.site_xpos = self.batch.bind("site_xpos")
+        self.home = home_qpos(desc, m)
+
+        # ---- the contract ------------------------------------------------------------------------------------------
+        self.layout = ObservationLayout(desc.num_joints)
+        self.obs_scale = self.layout.scale_vector()
+        self.history = ObservationHistory(self.num_envs, self.layout)
+        self.mapping = ActionMapping.from_robot(desc)
+        self.default_pose = desc.default_pose
+        self.init_action = initial_action(desc)
+
+        # ---- components --------------------------------------------------------------------------------------------
+        self.randomizer = DomainRandomizer(cfg["randomization"], self.batch, desc, self.rng, self.dt)
+        self.commands = CommandSampler(desc, cfg["commands"], self.num_envs, self.dt, self.rng)
+        self.curriculum = Curriculum(self.terrain, cfg["terrain"], self.num_envs, self.rng)
+        self.reward_fn = RewardFunction(cfg["rewards"])
+        rc = cfg["rewards"]
+        self._reward_params = dict(tracking_coef=float(rc.get("tracking_coef", 4.0)),
+                                   clearance_height=float(rc.get("clearance_height", 0.2)) * desc.leg_length,
+                                   air_time_threshold=float(rc.get("air_time_threshold", 0.25)),
+                                   max_swing_time=float(rc.get("max_swing_time", 0.5)))
+        tc = cfg["termination"]
+        self.min_up_z, self.min_height = float(tc["min_up_z"]), float(tc["min_height_frac"]) * desc.base_height
+        init = cfg["randomization"].get("init", {})
+        self.init_joint_noise = float(init.get("joint_pos", 0.0))
+        self.init_base_vel = float(init.get("base_vel", 0.0))
+        self.init_yaw = float(init.get("yaw", 0.0))
+        k, sp = int(cfg["terrain"]["scan_size"]), float(cfg["terrain"]["scan_spacing"])
+        g = (np.arange(k) - (k - 1) / 2) * sp
+        self._scan = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)  # (k*k, 2) body-yaw-frame offsets
+        near = np.abs(self._scan).max(axis=1) <= sp + 1e-9
+        self._scan_near = np.flatnonzero(near)                              # the 3x3 centre: ground under the trunk
+
+        # ---- per-env buffers ---------------------------------------------------------------------------------------
+        N, n, nf = self.num_envs, desc.num_joints, desc.num_legs
+        self.kp, self.kd, self.torque_limit = desc.kp, desc.kd, desc.torque_limit
+        self.action = np.tile(self.init_action, (N, 1))       # a_{t-1} after a step: the frame's prev_action
+        self.action_prev = self.action.copy()                 # a_{t-2}
+        self.tau = np.zeros((N, n))
+        self.dq_prev = np.zeros((N, n))
+        self.air_time = np.zeros((N, nf))
+        self.last_contact = np.zeros((N, nf), dtype=bool)
+        self.foot_pos_prev = np.zeros((N, nf, 3))
+        self.spawn = np.zeros((N, 3))
+        self.episode_sums = np.zeros((len(self.reward_fn.names), N))
+        self._unstable = np.zeros(N, dtype=bool)
+        self.extras: dict = {}
+        self._reset_envs(np.arange(N), initial=True)
+        self._observe(np.arange(N))
+
+    # ---- VecEnv ------------------------------------------------------------------------------------------------------
+    def get_observations(self) -> TensorDict:
+        return self._obs
+
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        a = np.clip(np.asarray(actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else actions,
+                               dtype=np.float64), -1.0, 1.0)
+        targets = self.mapping.to_targets(a)
+        s = self.randomizer.strength
+        kp, kd, lim = self.kp * s, self.kd * s, self.torque_limit * s
+        for _ in range(self.decimation):
+            tau = pd_torque(targets, self.qpos[:, self._qidx], self.qvel[:, self._vidx], kp, kd, lim)
+            self.ctrl[:, self._aidx] = tau
+            try:
+                self.batch.step()
+            except mujoco.batch.SimulationError as e:  # those sims kept their state: end their episodes
+                self._unstable[e.ids] = True
+        self.tau = tau
+        action_prev2, action_prev = self.action_prev, self.action
+        self.action_prev, self.action = action_prev, a
+
+        elb = self.episode_length_buf
+        elb += 1
+        st = self._state()
+        self.last_state = st  # the post-physics state of this step (before resets), for evaluation metrics
+        # feet: contacts, swing times, horizontal speeds
+        contact = st["contact"]
+        first_contact = (self.air_time > 0) & contact & ~self.last_contact
+        self.air_time += self.dt
+        air_time = self.air_time.copy()
+        self.air_time[contact] = 0.0
+        self.last_contact = contact
+        foot_vel = np.linalg.norm((st["foot_pos"][..., :2] - self.foot_pos_prev[..., :2]) / self.dt, axis=-1)
+        self.foot_pos_prev = st["foot_pos"]
+
+        rs = RewardState(dt=self.dt, command=self.commands.commands, lin_vel=st["lin_vel"], ang_vel=st["ang_vel"],
+                         gravity=st["gravity"], q=st["q"], dq=st["dq"], dq_prev=self.dq_prev, tau=self.tau,
+                         default_pose=self.default_pose, base_height=st["base_height"],
+                         height_target=self.desc.base_height, foot_height=st["foot_height"], foot_vel_xy=foot_vel,
+                         contact=contact, first_contact=first_contact, air_time=air_time, action=a,
+                         action_prev=action_prev, action_prev2=action_prev2, **self._reward_params)
+        reward, terms = self.reward_fn(rs)
+        self.dq_prev = st["dq"]
+        self.episode_sums += terms
+
+        finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
+        terminated = self.terminated(st) | self._unstable | ~finite
+        time_out = elb.numpy() >= self.max_episode_length
+        done = terminated | time_out
+        self._unstable[:] = False
+        self.extras = {"time_outs": torch.from_numpy(time_out.astype(np.float32)),
+                       "log": self._log(terms, rs, terminated)}
+
+        self.commands.tick()
+        self.randomizer.push(self.qvel)
+        ids = np.flatnonzero(done)
+        if len(ids):
+            self._reset_envs(ids)
+        self._observe(ids)
+        return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done.astype(np.float32)),
+                self.extras)
+
+    # ---- public helpers (tests, evaluation) -------------------------------------------------------------------------
+    def actor_frame(self) -> np.ndarray:
+        """(N, F) the newest actor frame (before history stacking), built from the current MuJoCo state."""
+        return self._frame()
+
+    def set_state(self, env_ids: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+        """Put MuJoCo states into envs: qpos (k, nq), qvel (k, nv) in the model's layout, then ``mj_forward``.
+
+        Their sensors then describe this state (as ``SimRobot`` after ``mj_forward``), and their observation history
+        restarts from it, as at a reset.
+        """
+        ids = np.sort(np.atleast_1d(np.asarray(env_ids, dtype=np.int64)))
+        self.qpos[ids] = qpos
+        self.qvel[ids] = qvel
+        self.batch.forward(ids)
+        self.dq_prev[ids] = self.qvel[ids][:, self._vidx]
+        self.foot_pos_prev[ids] = self.site_xpos[ids][:, self._feet]
+        self._observe(ids, refresh_only=True)
+
+    def set_commands(self, env_ids: np.ndarray, cmd: np.ndarray) -> None:
+        """Command (vx, vy, wz) for envs; held until their next scheduled redraw (never, in evaluation)."""
+        ids = np.atleast_1d(np.asarray(env_ids, dtype=np.int64))
+        self.commands.set(ids, cmd)
+        self._observe(ids, refresh_only=True)
+
+    def set_prev_action(self, env_ids: np.ndarray, a: np.ndarray) -> None:
+        """The 'previous action' the next frame of these envs reports (and action_rate/smoothness compare with)."""
+        ids = np.atleast_1d(np.asarray(env_ids, dtype=np.int64))
+        self.action[ids] = a
+        self.action_prev[ids] = a
+        self._observe(ids, refresh_only=True)
+
+    def terminated(self, st: dict) -> np.ndarray:
+        """Fall detection: trunk tilted past ``min_up_z`` or trunk lower than ``min_height_frac`` x stand height."""
+        up_z = -st["gravity"][:, 2]
+        return (up_z < self.min_up_z) | (st["base_height"] < self.min_height)
+
+    @property
+    def obs_dims(self) -> dict[str, int]:
+        return {k: int(v.shape[1]) for k, v in self._obs.items()}
+
+    # ---- internals --------------------------------------------------------------------------------------------------
+    def _sensor(self, name: str) -> slice:
+        s = self.model.sensor(name)
+        return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
+
+    def _state(self, ids: np.ndarray | slice = slice(None)) -> dict:
+        """Privileged state of envs: trunk velocities (body frame), gravity, joints, feet, heights above ground."""
+        qpos, qvel = self.qpos[ids], self.qvel[ids]
+        quat = qpos[:, 3:7]
+        foot_pos = self.site_xpos[ids][:, self._feet]
+        base = qpos[:, :3]
+        if self.terrain.field is None:
+            ground_base = np.zeros(len(base))
+            foot_ground = np.zeros(foot_pos.shape[:2])
+        else:
+            near = self._scan_points(quat, base, self._scan_near)
+            ground_base = self.terrain.height_at(near[..., 0], near[..., 1]).mean(axis=1)
+            foot_ground = self.terrain.height_at(foot_pos[..., 0], foot_pos[..., 1])
+        return {
+            "lin_vel": quat_rotate_inverse(quat, qvel[:, 0:3]),
+            "ang_vel": qvel[:, 3:6],  # a free joint's angular velocity is already in the body frame
+            "gravity": projected_gravity(quat),
+            "q": qpos[:, self._qidx], "dq": qvel[:, self._vidx],
+            "foot_pos": foot_pos,
+            "foot_height": foot_pos[..., 2] - self.foot_radius - foot_ground,
+            "contact": self.sensordata[ids][:, self._touch] > TOUCH_THRESHOLD_N,
+            "base_height": base[:, 2] - ground_base,
+        }
+
+    def _scan_points(self, quat: np.ndarray, base: np.ndarray, which: np.ndarray | slice = slice(None)
+                     ) -> np.ndarray:
+        """World x/y (N, k, 2) of height-scan points, rotated by the trunk's yaw only."""
+        w, x, y, z = quat.T
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        off = self._scan[which]
+        px = base[:, 0:1] + c * off[None, :, 0] - s * off[None, :, 1]
+        py = base[:, 1:2] + s * off[None, :, 0] + c * off[None, :, 1]
+        return np.stack([px, py], axis=-1)
+
+    def _frame(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """The contract's frame from the IMU sensors and joint state (noise applied when configured)."""
+        sd = self.sensordata[ids]
+        gyro, quat = sd[:, self._gyro_s], sd[:, self._quat_s]
+        q, dq = self.qpos[ids][:, self._qidx], self.qvel[ids][:, self._vidx]
+        gyro, quat, q, dq = self.randomizer.perturb(gyro, quat, q, dq)
+        return observation_frame(gyro, quat, self.commands.commands[ids], q, dq, self.action[ids], self.default_pose,
+                                 self.obs_scale)
+
+    def _privileged(self) -> np.ndarray:
+        st = self._state()
+        if self.terrain.field is None:
+            scan = np.zeros((self.num_envs, len(self._scan)))
+        else:
+            pts = self._scan_points(self.qpos[:, 3:7], self.qpos[:, :3])
+            ground = self.terrain.height_at(pts[..., 0], pts[..., 1])
+            scan = np.clip(ground - self.qpos[:, 2:3] + self.desc.base_height, -1.0, 1.0)
+        r = self.randomizer
+        return np.concatenate([
+            st["lin_vel"] * LIN_VEL_SCALE, scan, st["contact"].astype(np.float64),
+            np.clip(st["foot_height"], -1.0, 1.0) * 5.0, (st["base_height"] - self.desc.base_height)[:, None] * 5.0,
+            r.friction[:, None], (r.mass_scale - 1.0)[:, None] * 10.0, r.trunk_added[:, None], r.strength - 1.0,
+        ], axis=1)
+
+    def _observe(self, reset_ids: np.ndarray, refresh_only: bool = False) -> None:
+        """Push the newest frame (all envs) or, with ``refresh_only``, only restart the histories of ``reset_ids``."""
+        if refresh_only:
+            self.history.reset(self._frame(reset_ids), reset_ids)
+        else:
+            frame = self._frame()
+            self.history.push(frame)
+            if len(reset_ids):
+                self.history.reset(frame[reset_ids], reset_ids)
+        policy = self.history.flat().copy()  # storage keeps references: never hand out a buffer we overwrite
+        critic = np.concatenate([policy, self._privileged().astype(np.float32)], axis=1)
+        self._obs = TensorDict({"policy": torch.from_numpy(policy), "critic": torch.from_numpy(critic)},
+                               batch_size=[self.num_envs])
+
+    def _reset_envs(self, ids: np.ndarray, initial: bool = False) -> None:
+        """New episodes for ``ids``: curriculum step, parameters, pose on the spawn tile, command, buffers."""
+        k = len(ids)
+        if self.curriculum.enabled and not initial:
+            walked = np.linalg.norm(self.qpos[ids, :2] - self.spawn[ids, :2], axis=1)
+            commanded = np.linalg.norm(self.commands.commands[ids, :2], axis=1) * self.episode_length_s
+            self.curriculum.update(ids, walked, commanded)
+        if initial or self.randomizer.resample_on_reset:
+            self.randomizer.sample(ids)
+        spawn = self.curriculum.spawn(ids)
+        self.spawn[ids] = spawn
+        self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
+        qpos = np.tile(self.home, (k, 1))
+        qpos[:, :3] = spawn + [0.0, 0.0, self.desc.base_height + 0.02]
+        yaw = self.rng.uniform(-self.init_yaw, self.init_yaw, size=k)
+        qpos[:, 3:7] = np.column_stack([np.cos(yaw / 2), np.zeros(k), np.zeros(k), np.sin(yaw / 2)])
+        noise = self.rng.uniform(-self.init_joint_noise, self.init_joint_noise, size=(k, self.num_actions))
+        qj = qpos[:, self._qidx] + noise
+        qpos[:, self._qidx] = np.clip(qj, self.desc.joint_lower, self.desc.joint_upper)
+        qvel = np.zeros((k, self.model.nv))
+        qvel[:, :6] = self.rng.uniform(-self.init_base_vel, self.init_base_vel, size=(k, 6))
+        self.qpos[ids] = qpos
+        self.qvel[ids] = qvel
+        self.batch.forward(ids)
+        self.commands.resample(ids)
+        self.action[ids] = self.init_action
+        self.action_prev[ids] = self.init_action
+        self.dq_prev[ids] = qvel[:, self._vidx]
+        self.air_time[ids] = 0.0
+        self.last_contact[ids] = False
+        self.foot_pos_prev[ids] = self.site_xpos[ids][:, self._feet]
+        self.episode_length_buf[torch.from_numpy(ids)] = 0
+        self.episode_sums[:, ids] = 0.0
+
+    def _log(self, terms: np.ndarray, rs: RewardState, terminated: np.ndarray) -> dict:
+        """Per-step means, averaged by rsl_rl's logger over an iteration: reward/<term>, metrics/*, terrain/*."""
+        lin_err = np.linalg.norm(rs.command[:, :2] - rs.lin_vel[:, :2], axis=1)
+        yaw_err = np.abs(rs.command[:, 2] - rs.ang_vel[:, 2])
+        values = list(terms.mean(axis=1)) + [float(lin_err.mean()), float(yaw_err.mean()),
+                                             float(np.exp(-rs.tracking_coef * lin_err ** 2).mean()),
+                                             float(terminated.mean()), self.curriculum.mean_level]
+        keys = [f"reward/{k}" for k in self.reward_fn.names] + [
+            "metrics/lin_vel_error", "metrics/yaw_rate_error", "metrics/tracking_ratio", "metrics/terminations",
+            "terrain/level"]
+        t = torch.tensor(values, dtype=torch.float32)
+        return {k: t[i] for i, k in enumerate(keys)}

@@ -1,0 +1,146 @@
+"""Evaluation of any policy (teacher or student) on fixed seeds and a fixed command set.
+
+``evaluate_policy(desc, act_fn)`` takes any callable ``obs (N, H*F) float32 -> actions (N, n)``: the contract's actor
+observation in, actions in [-1, 1] out, so teachers and (later) distilled students are scored by the same code. The
+env runs with every randomisation, noise and push off, commands held fixed, one 20 s episode per env (envs =
+commands x episodes), and the metrics are means over envs of per-episode values:
+
+* ``return``: the training reward summed over the episode (until a fall or the 20 s);
+* ``lin_vel_error`` |v_xy^cmd - v_xy| (m/s) and ``yaw_rate_error`` |w_z^cmd - w_z| (rad/s), per step;
+* ``tracking``: the lin-vel tracking reward exp(-4 err^2) as a fraction of its maximum (1 = perfect);
+* ``fall_rate``: the fraction of episodes that ended by a fall before 20 s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from unilegs.robot import RobotDescription, load_robot
+from unilegs.training.env import LocomotionEnv
+from unilegs.training.presets import deep_merge, load_config, read_config
+
+ActFn = Callable[[np.ndarray], np.ndarray]
+
+# vx, vy, wz; clipped to each robot's command ranges
+DEFAULT_COMMANDS: tuple[tuple[float, float, float], ...] = (
+    (0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.0, 0.3, 0.0),
+    (0.0, 0.0, 0.8), (0.0, 0.0, -0.8), (0.5, 0.0, 0.5), (0.0, 0.0, 0.0),
+)
+
+
+def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4) -> dict:
+    """A deterministic evaluation config: no randomisation, noise or pushes; fixed commands; fixed terrain level."""
+    cfg = deep_merge(base or load_config("cpu"), {})
+    for item, value in cfg["randomization"].items():
+        if isinstance(value, dict) and "enabled" in value:
+            value["enabled"] = False
+    cfg["randomization"]["init"] = {"joint_pos": 0.0, "base_vel": 0.0, "yaw": 0.0}
+    cfg["randomization"]["resample_on_reset"] = False
+    t = cfg["terrain"]
+    t["kind"], t["curriculum"], t["spawn_jitter"] = terrain, False, 0.0
+    t["max_init_level"] = level
+    cfg["env"]["episode_length_s"] = 20.0
+    return cfg
+
+
+def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat", episodes: int = 2,
+                    commands: tuple[tuple[float, float, float], ...] = DEFAULT_COMMANDS, seed: int = 0,
+                    cfg: dict | None = None, level: int = 4) -> dict:
+    """Score ``act_fn`` on ``desc``; returns the metric means and a per-command breakdown."""
+    cfg = eval_config(terrain, cfg, level)
+    cmds = np.repeat(np.asarray(commands, dtype=np.float64), episodes, axis=0)
+    lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
+    hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])
+    cmds = np.clip(cmds, lo, hi)
+    n = len(cmds)
+    cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
+    env = LocomotionEnv(desc, cfg, num_envs=n, seed=seed)
+    env.commands.resampling = False
+    if env.curriculum.grid.field is not None:  # every env on the same level: one difficulty per evaluation
+        env.curriculum.levels[:] = min(level, env.curriculum.grid.num_levels - 1)
+        env._reset_envs(np.arange(n), initial=True)
+        env._observe(np.arange(n), refresh_only=True)
+    env.set_commands(np.arange(n), cmds)
+    active = np.ones(n, dtype=bool)
+    fell = np.zeros(n, dtype=bool)
+    ret, steps = np.zeros(n), np.zeros(n)
+    lin_err, yaw_err, track = np.zeros(n), np.zeros(n), np.zeros(n)
+    obs = env.get_observations()["policy"].numpy()
+    with torch.inference_mode():
+        for _ in range(env.max_episode_length):
+            a = np.asarray(act_fn(obs), dtype=np.float32)
+            out, r, done, extras = env.step(torch.from_numpy(a))
+            st = env.last_state
+            e = np.linalg.norm(cmds[:, :2] - st["lin_vel"][:, :2], axis=1)
+            w = active.astype(np.float64)
+            ret += r.numpy() * w
+            lin_err += e * w
+            yaw_err += np.abs(cmds[:, 2] - st["ang_vel"][:, 2]) * w
+            track += np.exp(-4.0 * e ** 2) * w
+            steps += w
+            d = done.numpy() > 0
+            fell |= d & active & ~(extras["time_outs"].numpy() > 0)
+            active &= ~d
+            obs = out["policy"].numpy()
+            if not active.any():
+                break
+    steps = np.maximum(steps, 1)
+    per_env = {"return": ret, "lin_vel_error": lin_err / steps, "yaw_rate_error": yaw_err / steps,
+               "tracking": track / steps, "fall": fell.astype(np.float64), "seconds": steps * env.dt}
+    result = {k: float(v.mean()) for k, v in per_env.items() if k != "fall"}
+    result["fall_rate"] = float(fell.mean())
+    result["episodes"] = n
+    result["per_command"] = [
+        {"command": list(map(float, c)),
+         **{k: float(per_env[k][i * episodes:(i + 1) * episodes].mean()) for k in per_env}}
+        for i, c in enumerate(np.clip(np.asarray(commands, dtype=np.float64), lo, hi))]
+    return result
+
+
+def load_teacher(checkpoint: str | Path, robot: str | None = None) -> tuple[RobotDescription, ActFn, dict]:
+    """(description, deterministic act_fn, run config) of a teacher checkpoint written by ``unilegs-train``.
+
+    The actor is rebuilt from the ``config.toml`` saved beside the checkpoint; the act_fn returns the action mean.
+    """
+    from rsl_rl.utils import resolve_class
+
+    from unilegs.contract import ObservationLayout
+
+    checkpoint = Path(checkpoint)
+    cfg_path = checkpoint.parent / "config.toml"
+    cfg = read_config(cfg_path) if cfg_path.is_file() else load_config("cpu")
+    desc = load_robot(robot or cfg.get("robot"))
+    obs_dim = ObservationLayout(desc.num_joints).size
+    dummy = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
+    cls, kw = resolve_class(cfg["actor"])
+    actor = cls(dummy, {"actor": ["policy"]}, "actor", desc.num_joints, **kw)
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    actor.load_state_dict(state["actor_state_dict"])
+    actor.eval()
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            td = TensorDict({"policy": torch.as_tensor(obs, dtype=torch.float32)}, batch_size=[len(obs)])
+            return actor(td).numpy()
+
+    return desc, act, cfg
+
+
+def format_result(name: str, res: dict) -> str:
+    lines = [f"{name}: {res['episodes']} episodes of up to 20 s",
+             f"  mean episode return   {res['return']:.3f}",
+             f"  lin-vel error         {res['lin_vel_error']:.3f} m/s",
+             f"  yaw-rate error        {res['yaw_rate_error']:.3f} rad/s",
+             f"  lin-vel tracking      {res['tracking']:.3f} of its maximum",
+             f"  fall rate             {res['fall_rate']:.3f}",
+             "  per command (vx, vy, wz): return / lin err / yaw err / tracking / falls"]
+    for c in res["per_command"]:
+        v = ", ".join(f"{x:+.2f}" for x in c["command"])
+        lines.append(f"    ({v}): {c['return']:7.3f} / {c['lin_vel_error']:.3f} / {c['yaw_rate_error']:.3f} / "
+                     f"{c['tracking']:.3f} / {c['fall']:.2f}")
+    return "\n".join(lines)

@@ -1,0 +1,115 @@
+"""Teacher training: a ``LocomotionEnv`` + rsl-rl-lib 5.5.1's ``OnPolicyRunner`` (PPO, asymmetric critic).
+
+A run directory holds ``config.toml`` (the resolved config, written before the first iteration), TensorBoard event
+files, and ``model_<it>.pt`` checkpoints every ``runner.save_interval`` iterations (plus the last one). ``--resume``
+continues from the newest checkpoint of the directory with the config saved there.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import re
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils.logger import Logger
+
+from unilegs.robot import RobotDescription, load_robot
+from unilegs.training.env import LocomotionEnv
+from unilegs.training.models import init_action_mean
+from unilegs.training.presets import load_config, read_config, runner_config, save_config
+from unilegs.training.stance import standing_action
+
+
+class ProgressLogger(Logger):
+    """rsl_rl's logger (TensorBoard, episode statistics), printing one line per iteration instead of a block."""
+
+    def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float, **kw) -> None:
+        if self.writer is None:
+            return
+        steps = self.cfg["num_steps_per_env"] * self.num_envs
+        err = [float(e["metrics/lin_vel_error"]) for e in self.ep_extras if "metrics/lin_vel_error" in e]
+        ratio = [float(e["metrics/tracking_ratio"]) for e in self.ep_extras if "metrics/tracking_ratio" in e]
+        with contextlib.redirect_stdout(io.StringIO()):
+            super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
+                        learn_time=learn_time, **kw)
+        rew = statistics.mean(self.rewbuffer) if self.rewbuffer else float("nan")
+        length = statistics.mean(self.lenbuffer) if self.lenbuffer else float("nan")
+        print(f"it {it:5d}/{total_it} | {steps / (collect_time + learn_time):7.0f} steps/s "
+              f"(collect {collect_time:.2f}s, learn {learn_time:.2f}s) | reward {rew:7.3f} | ep len {length:6.1f} | "
+              f"lin-vel err {np.mean(err) if err else float('nan'):.3f} m/s | "
+              f"tracking {np.mean(ratio) if ratio else float('nan'):.3f} | "
+              f"std {kw['action_std'].mean().item():.3f}", flush=True)
+
+
+def set_threads(cfg: dict) -> None:
+    n = int(cfg["env"].get("torch_threads", 0)) or os.cpu_count() or 1
+    torch.set_num_threads(n)
+
+
+def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: int = 0,
+                num_envs: int | None = None) -> tuple[LocomotionEnv, OnPolicyRunner]:
+    """The env and the PPO runner of a config; a fresh actor starts at the standing action (``runner.stand_init``)."""
+    set_threads(cfg)
+    torch.manual_seed(seed)
+    env = LocomotionEnv(desc, cfg, num_envs=num_envs, seed=seed)
+    rcfg = runner_config(cfg)
+    with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints both networks; the config file has them
+        runner = OnPolicyRunner(env, rcfg, log_dir=log_dir, device="cpu")
+    old = runner.logger
+    runner.logger = ProgressLogger(log_dir=log_dir, cfg=rcfg, env_cfg=cfg, num_envs=env.num_envs,
+                                   is_distributed=False, gpu_world_size=1, gpu_global_rank=0, device="cpu")
+    runner.logger.git_status_repos = []  # rsl_rl would diff its own site-packages install; nothing to record there
+    del old
+    if cfg["runner"].get("stand_init", True):
+        init_action_mean(runner.alg.actor, standing_action(desc))
+    return env, runner
+
+
+def latest_checkpoint(run_dir: str | Path) -> Path | None:
+    ckpts = [(int(m.group(1)), p) for p in Path(run_dir).glob("model_*.pt")
+             if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))]
+    return max(ckpts)[1] if ckpts else None
+
+
+def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume: bool = False,
+          terrain: str | None = None, out: str | Path | None = None, seed: int = 0,
+          overrides: dict | None = None) -> Path:
+    """Train a teacher; returns the run directory."""
+    run_dir = Path(out) if out else Path("runs") / "teacher" / f"{robot}-{preset}"
+    if resume:
+        if not (run_dir / "config.toml").is_file():
+            raise FileNotFoundError(f"--resume: no config.toml in {run_dir}")
+        cfg = read_config(run_dir / "config.toml")
+        seed = int(cfg.get("seed", seed)) + 1  # a resumed run must not replay the same random stream
+    else:
+        over = dict(overrides or {})
+        if terrain:
+            over.setdefault("terrain", {})["kind"] = terrain
+        cfg = load_config(preset, over)
+        cfg["robot"], cfg["seed"] = robot, seed
+        cfg["run_name"] = f"{robot}-{preset}-{cfg['terrain']['kind']}"
+    run_dir.mkdir(parents=True, exist_ok=True)
+    desc = load_robot(cfg.get("robot", robot))
+    t0 = time.time()
+    env, runner = make_runner(desc, cfg, str(run_dir), seed)
+    if resume:
+        ckpt = latest_checkpoint(run_dir)
+        if ckpt is None:
+            raise FileNotFoundError(f"--resume: no model_*.pt in {run_dir}")
+        runner.load(str(ckpt))
+        runner.current_learning_iteration += 1  # rsl_rl stores the last finished iteration; continue after it
+        print(f"resumed from {ckpt} (iteration {runner.current_learning_iteration})")
+    save_config(cfg, run_dir / "config.toml")
+    n = int(iterations if iterations is not None else cfg["runner"]["max_iterations"])
+    print(f"unilegs-train: {desc.name}, preset {cfg['preset']}, terrain {cfg['terrain']['kind']}, "
+          f"{env.num_envs} envs, obs {env.obs_dims}, {n} iterations -> {run_dir} (setup {time.time() - t0:.1f}s)",
+          flush=True)
+    runner.learn(n, init_at_random_ep_len=not resume)
+    return run_dir
