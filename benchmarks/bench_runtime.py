@@ -86,11 +86,14 @@ def main() -> None:
     ap.add_argument("--robot", default="go2")
     ap.add_argument("--seconds", type=float, default=30.0, help="run length per policy at 50 Hz")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="run length per rate in the sweep (0: skip)")
+    ap.add_argument("--only", choices=["mlp", "transformer"], help="benchmark one policy only")
     args = ap.parse_args()
     desc = load_robot(args.robot)
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         policies = make_policies(desc, Path(tmp))
+        if args.only:
+            policies = {k: v for k, v in policies.items() if k.startswith(args.only)}
         print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time (ms)\n")
         print("| policy | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 | jitter max "
               "| missed |")

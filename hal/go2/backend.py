@@ -24,7 +24,9 @@ Design decisions, and why:
   zenoh controller connected to a peer-mode bridge is invisible to us (it is seen when the bridge runs as a router,
   ``-m router``); DDS writers on the robot are always seen, because the bridge itself republishes them.
 * Frames that fail validation (size, encapsulation header, head, CRC) are dropped and counted by reason; ``read``
-  only ever returns a state decoded from a valid frame.
+  only ever returns a state decoded from a valid frame. A valid frame whose ``tick`` equals the last one's (a frozen
+  sender, a duplicate) is not fresh: it is counted in ``stats["repeated_tick"]`` and advances neither ``seq`` nor the
+  state time, so a frozen robot goes stale instead of looking alive.
 """
 
 from __future__ import annotations
@@ -125,7 +127,8 @@ class Go2Hal(HardwareInterface):
     @staticmethod
     def _fresh_stats() -> dict:
         return {
-            "frames": 0, "bad_size": 0, "bad_header": 0, "bad_head": 0, "bad_crc": 0, "last_bad_frame": "",
+            "frames": 0, "repeated_tick": 0, "bad_size": 0, "bad_header": 0, "bad_head": 0, "bad_crc": 0,
+            "last_bad_frame": "",
             "published": 0, "foreign_lowcmd": 0, "faults": [],
         }  # fmt: skip
 
@@ -337,6 +340,11 @@ class Go2Hal(HardwareInterface):
                 self._stats["last_bad_frame"] = str(e)
             return
         with self._state_lock:
+            if self._state is not None and st.tick == self._state.tick:
+                # Not fresh: the robot's ms tick did not move (a frozen sender, or a duplicated sample). Neither seq
+                # nor the state time advances, so both watchdogs see the state go stale.
+                self._stats["repeated_tick"] += 1
+                return
             self._state, self._state_t = st, t
             self._seq += 1
             self._stats["frames"] += 1

@@ -6,11 +6,17 @@
     unilegs-emulate go2 --fault nan@5 --fault silence@8  # inject faults at given seconds
 
 Faults (``--fault NAME[=VALUE]@SECONDS``, repeatable): drop=P, delay=MS, duplicate=P, corrupt=P, freeze, nan, silence.
+
+``--report-every S`` prints one JSON line every S seconds (and a last one, ``"final": true``, at exit): time since
+start, trunk height, the largest kp of the last LowCmd, the remote keys held, the faults on, and the counters
+(``lowcmd_kp_after_damp``: stiff commands received after the controller went to damping; must stay 0).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import signal
 import sys
 import time
@@ -45,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fault", action="append", default=[], help="inject a fault: NAME[=VALUE]@SECONDS")
     ap.add_argument("--cmd-timeout-ms", type=float, default=200.0, help="damp when LowCmd stops this long")
     ap.add_argument("--duration", type=float, help="exit after this many seconds")
+    ap.add_argument("--report-every", type=float, metavar="S", help="print a JSON status line every S seconds")
     args = ap.parse_args(argv)
     try:
         faults = sorted(parse_fault(f) for f in args.fault)
@@ -62,6 +69,7 @@ def main(argv: list[str] | None = None) -> int:
     emu.start()
     print(f"unilegs-emulate: Go2 ({args.model}) publishing {opts.lowstate_key}, listening for {opts.lowcmd_key} on "
           f"{opts.describe()}", flush=True)
+    next_report = 0.0
     try:
         while not stop["now"]:
             t = time.monotonic() - emu.t0
@@ -69,6 +77,9 @@ def main(argv: list[str] | None = None) -> int:
                 _, attr, value = faults.pop(0)
                 setattr(emu.faults, attr, value)
                 print(f"unilegs-emulate: fault {attr}={value} at {t:.2f} s", flush=True)
+            if args.report_every and t >= next_report:
+                print(report(emu, t), flush=True)
+                next_report = t + args.report_every
             if args.duration is not None and t >= args.duration:
                 break
             time.sleep(0.01)
@@ -76,8 +87,21 @@ def main(argv: list[str] | None = None) -> int:
         pass
     finally:
         emu.stop()
+        if args.report_every:
+            print(report(emu, time.monotonic() - emu.t0, final=True), flush=True)
         print(f"unilegs-emulate: {emu.stats}, base height {emu.base_height:.3f} m", flush=True)
     return 0
+
+
+def report(emu: Go2Emulator, t: float, final: bool = False) -> str:
+    """One JSON status line (see ``--report-every``)."""
+    remote = emu.remote.at(t)
+    faults = {k: v for k, v in dataclasses.asdict(emu.faults).items() if v}
+    line = {"t": round(t, 3), "base_height": round(emu.base_height, 4), "kp_max": emu.stats["last_kp_max"],
+            "keys": [k for k, down in remote.buttons.items() if down], "faults": faults, "stats": dict(emu.stats)}
+    if final:
+        line["final"] = True
+    return json.dumps(line)
 
 
 if __name__ == "__main__":

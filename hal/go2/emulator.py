@@ -95,8 +95,12 @@ class Go2Emulator:
         self.remote = remote or RemoteScript()
         self.faults = faults or EmulatorFaults()
         self.rng = random.Random(seed)
+        # lowcmd_kp: valid LowCmd frames with kp > 0 on some motor; lowcmd_damping: with kp == 0 on all 12.
+        # first_damp_t: seconds after start() of the first kp == 0 frame that followed a kp > 0 frame (the controller
+        # went from holding a pose to damping); lowcmd_kp_after_damp: kp > 0 frames received after it (must stay 0).
         self.stats = {"lowcmd_ok": 0, "lowcmd_rejected": 0, "lowcmd_bad_level": 0, "lowstate_sent": 0,
-                      "timeouts": 0, "last_reject": ""}
+                      "timeouts": 0, "last_reject": "", "lowcmd_kp": 0, "lowcmd_damping": 0,
+                      "lowcmd_kp_after_damp": 0, "first_damp_t": None, "last_kp_max": None}
         self._lock = threading.Lock()
         self._cmd: JointCommand = JointCommand.damping(12, damp_kd)
         self._servo = np.zeros(12, dtype=bool)
@@ -140,6 +144,7 @@ class Go2Emulator:
             with self._lock:
                 self.stats["lowcmd_bad_level"] += 1
             return
+        self._count_gains(float(np.max(cmd.kp[:12])))
         d = np.empty(12)
         jc = JointCommand(q=d.copy(), dq=d.copy(), kp=d.copy(), kd=d.copy(), tau_ff=d.copy())
         for field_name, src in (("q", cmd.q), ("dq", cmd.dq), ("kp", cmd.kp), ("kd", cmd.kd), ("tau_ff", cmd.tau)):
@@ -154,6 +159,20 @@ class Go2Emulator:
             self._cmd, self._servo = jc, ok
             self._last_cmd_t = time.monotonic()
             self.stats["lowcmd_ok"] += 1
+
+    def _count_gains(self, kp_max: float) -> None:
+        """Stiff (kp > 0) vs damping (kp == 0) frames, and any stiff frame after the controller went to damping."""
+        with self._lock:
+            st = self.stats
+            if kp_max > 0 or not np.isfinite(kp_max):
+                st["lowcmd_kp"] += 1
+                if st["first_damp_t"] is not None:
+                    st["lowcmd_kp_after_damp"] += 1
+            else:
+                st["lowcmd_damping"] += 1
+                if st["first_damp_t"] is None and st["lowcmd_kp"] > 0:
+                    st["first_damp_t"] = time.monotonic() - self.t0
+            st["last_kp_max"] = kp_max
 
     # ---- physics + state ------------------------------------------------------------------------------------------
     def _command_now(self, now: float) -> JointCommand:
@@ -219,7 +238,10 @@ class Go2Emulator:
             return
         if f.corrupt and self.rng.random() < f.corrupt:
             b = bytearray(payload)
-            b[self.rng.randrange(8, len(b) - 4)] ^= 0xFF
+            # Any byte the CRC covers, after the header/head/level flag and before the crc word. Payload bytes 82, 83
+            # are CDR padding that never reaches the C image (lowstate_cdr_to_c), so a flip there would pass the CRC.
+            i = self.rng.randrange(8, len(b) - 6)
+            b[i + 2 if i >= 82 else i] ^= 0xFF
             payload = bytes(b)
         if f.delay_s > 0:
             self._delayed.append((now + f.delay_s, payload))

@@ -1,0 +1,96 @@
+"""Collection + distillation + export + runtime load on tiny data (a smoke run of the whole second stage)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from unilegs.contract import initial_action
+from unilegs.export.cli import CheckpointError, export_student, load_student
+from unilegs.robot import load_robot
+from unilegs.runtime.policy import OnnxPolicy
+from unilegs.training.distill import PRESETS, RobotData, distill, rollout_pairs, save_student, student_act_fn
+from unilegs.training.evaluate import eval_config
+
+
+def hold_teacher(desc):
+    """A stand-in teacher: the default pose plus a small, state-dependent correction (learnable, not constant)."""
+    a0 = initial_action(desc).astype(np.float32)
+
+    def act(obs):
+        return np.clip(a0 + 0.1 * np.tanh(obs[:, -desc.num_joints:] - a0), -1, 1)
+
+    return act
+
+
+@pytest.fixture(scope="module")
+def tiny_data():
+    p = PRESETS["tiny"]
+    out = []
+    for robot in ("a1", "hexapod"):
+        desc = load_robot(robot)
+        teacher = hold_teacher(desc)
+        out.append(rollout_pairs(desc, teacher, teacher, p["pairs"], p["collect_envs"], seed=0,
+                                 cfg=eval_config("flat")))
+    return out
+
+
+def test_collection_shapes_and_labels(tiny_data):
+    a1, hexa = tiny_data
+    assert a1.obs.shape == (256, 5 * (9 + 36)) and a1.actions.shape == (256, 12)
+    assert hexa.obs.shape == (256, 5 * (9 + 54)) and hexa.actions.shape == (256, 18)
+    assert np.all(np.abs(a1.actions) <= 1) and np.isfinite(a1.obs).all()
+
+
+def test_dataset_round_trip(tmp_path, tiny_data):
+    tiny_data[0].save(tmp_path / "a1.npz")
+    back = RobotData.load(tmp_path / "a1.npz")
+    assert back.robot == "a1" and np.array_equal(back.obs, tiny_data[0].obs)
+
+
+@pytest.mark.parametrize("kind", ["transformer", "mlp"])
+def test_distillation_lowers_the_loss_and_exports(kind, tiny_data, tmp_path):
+    from unilegs.training.students import make_student
+
+    torch.manual_seed(0)
+    small = {"transformer": {"d_model": 64, "heads": 4, "layers": 1, "ff": 128}, "mlp": {"hidden": (128, 128)}}[kind]
+    res = distill(tiny_data, model=make_student(kind, **small), epochs=4, batch_size=64, lr=1e-3, patience=10,
+                  log=lambda *_: None)
+    first, best = res.history[0]["val_mse"], res.best_val
+    assert best < first
+    ckpt = tmp_path / f"{kind}.pt"
+    save_student(res.model, ckpt, ["a1", "hexapod"])
+    model, meta = load_student(ckpt)
+    assert meta["student"] == kind
+    # zero-shot export for Go2 (never seen), then the runtime loads it against the Go2 description
+    report = export_student(ckpt, "go2", tmp_path / "go2.onnx")
+    assert report.max_abs_err_random <= 1e-5
+    policy = OnnxPolicy.load(tmp_path / "go2.onnx", load_robot("go2"))
+    obs = np.zeros(policy.obs_size, dtype=np.float32)
+    ref = student_act_fn(model, load_robot("go2"))(obs[None])[0]
+    np.testing.assert_allclose(policy(obs), ref, atol=1e-5)
+
+
+def test_go2_never_enters_distillation(tiny_data):
+    bad = RobotData("go2", tiny_data[0].obs, tiny_data[0].actions)
+    with pytest.raises(ValueError, match="held-out"):
+        distill([bad], epochs=1)
+
+
+def test_export_refuses_wrong_checkpoints(tmp_path):
+    torch.save({"actor_state_dict": {}}, tmp_path / "teacher.pt")
+    with pytest.raises(CheckpointError, match="teacher checkpoint"):
+        load_student(tmp_path / "teacher.pt")
+    (tmp_path / "junk.pt").write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable"):
+        load_student(tmp_path / "junk.pt")
+    with pytest.raises(CheckpointError, match="not found"):
+        load_student(tmp_path / "missing.pt")
+
+
+def test_export_cli_reports_errors(tmp_path, capsys):
+    from unilegs.export.cli import main
+
+    assert main([str(tmp_path / "missing.pt")]) == 2
+    assert "checkpoint not found" in capsys.readouterr().err

@@ -1,0 +1,268 @@
+"""Stage 2 of the paper: distil the per-robot teachers into one student, by MSE on teacher actions (eq. 6).
+
+Read top to bottom, one run is:
+
+1. ``collect``: for each training robot, roll its teacher out in the training env (randomised physics, terrains,
+   commands and initial states, as in training) and store (student observation, teacher action) pairs. The executed
+   action gets a little Gaussian noise so the data covers states slightly off the teacher's own path; the label is
+   always the teacher's clean action mean. The morphology descriptor is not stored per sample: it is a function of
+   the robot description (``students.joint_descriptor``), rebuilt at training time.
+2. ``distill``: offline supervised learning of a ``TransformerStudent`` or ``MLPStudent``: every step takes a minibatch
+   from every robot and averages the per-robot MSE (the paper's 1/N sum over morphologies), AdamW with a cosine
+   learning-rate schedule, gradient clipping, early stopping on a held-out validation split.
+3. ``dagger`` (beyond the paper): the student drives, the teachers label the states it visits, the labels are added to
+   the data, the student is trained again; it fixes the drift of pure behaviour cloning.
+4. ``normalized_rewards``: each student's evaluation return divided by that robot's teacher return under identical
+   seeds, commands and terrain (the paper's Table III), Go2 included as the zero-shot test robot.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from unilegs.robot import RobotDescription, load_robot
+from unilegs.training.students import (
+    RobotPolicy, base_descriptor, joint_descriptor, make_student, parameter_count, split_observation,
+)
+
+TRAIN_ROBOTS = ("a1", "aliengo", "anymal", "hexapod", "octopod")
+TEST_ROBOT = "go2"
+STUDENT_FORMAT = "unilegs-student"
+
+PRESETS = {
+    # paper: 1M pairs per robot, 500 epochs at batch 2048
+    "paper": {"pairs": 1_000_000, "epochs": 500, "batch_size": 2048, "lr": 3e-4, "patience": 30,
+              "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000},
+    # cpu: what fits a 2-core machine in minutes per robot
+    "cpu": {"pairs": 60_000, "epochs": 40, "batch_size": 1024, "lr": 5e-4, "patience": 6,
+            "collect_envs": 128, "dagger_rounds": 2, "dagger_pairs": 20_000},
+    # tiny: tests
+    "tiny": {"pairs": 256, "epochs": 2, "batch_size": 64, "lr": 1e-3, "patience": 2,
+             "collect_envs": 8, "dagger_rounds": 1, "dagger_pairs": 128},
+}
+
+
+@dataclass
+class RobotData:
+    """Observation/label pairs of one robot."""
+
+    robot: str
+    obs: np.ndarray
+    actions: np.ndarray
+
+    def save(self, path: str | Path) -> None:
+        np.savez_compressed(path, robot=self.robot, obs=self.obs, actions=self.actions)
+
+    @classmethod
+    def load(cls, path: str | Path) -> RobotData:
+        with np.load(path) as z:
+            return cls(str(z["robot"]), z["obs"].astype(np.float32), z["actions"].astype(np.float32))
+
+    def extend(self, other: RobotData) -> RobotData:
+        return RobotData(self.robot, np.concatenate([self.obs, other.obs]), np.concatenate([self.actions,
+                                                                                           other.actions]))
+
+
+# ---- 1. collection ---------------------------------------------------------------------------------------------------
+def rollout_pairs(desc: RobotDescription, driver, labeller, pairs: int, num_envs: int, seed: int,
+                  cfg: dict | None = None, action_noise: float = 0.1) -> RobotData:
+    """Run ``driver`` (obs -> action) in the training env; label every visited observation with ``labeller``."""
+    from unilegs.training.env import LocomotionEnv
+    from unilegs.training.presets import load_config
+
+    env = LocomotionEnv(desc, cfg or load_config("cpu"), num_envs=num_envs, seed=seed)
+    rng = np.random.default_rng(seed)
+    obs_buf, act_buf, have = [], [], 0
+    obs = env.get_observations()["policy"].numpy()
+    with torch.inference_mode():
+        while have < pairs:
+            label = np.asarray(labeller(obs), dtype=np.float32)
+            drive = label if driver is labeller else np.asarray(driver(obs), dtype=np.float32)
+            obs_buf.append(obs.copy())
+            act_buf.append(np.clip(label, -1.0, 1.0))
+            have += len(obs)
+            noisy = drive + rng.normal(0.0, action_noise, drive.shape).astype(np.float32)
+            out, _, _, _ = env.step(torch.from_numpy(np.clip(noisy, -1.0, 1.0)))
+            obs = out["policy"].numpy()
+    return RobotData(desc.name, np.concatenate(obs_buf)[:pairs], np.concatenate(act_buf)[:pairs])
+
+
+def collect(teacher_checkpoint: str | Path, pairs: int, num_envs: int, seed: int = 0) -> RobotData:
+    """(obs, teacher action) pairs from a teacher checkpoint written by ``unilegs-train teacher``."""
+    from unilegs.training.evaluate import load_teacher
+
+    desc, act, cfg = load_teacher(teacher_checkpoint)
+    return rollout_pairs(desc, act, act, pairs, num_envs, seed, cfg)
+
+
+# ---- 2. offline distillation ----------------------------------------------------------------------------------------
+@dataclass
+class _Split:
+    desc: RobotDescription
+    obs: torch.Tensor
+    actions: torch.Tensor
+    base_desc: torch.Tensor
+    joint_desc: torch.Tensor
+
+
+def _split(data: RobotData, val_frac: float, rng: np.random.Generator) -> tuple[_Split, _Split]:
+    desc = load_robot(data.robot)
+    idx = rng.permutation(len(data.obs))
+    n_val = max(1, int(len(idx) * val_frac))
+    bd = torch.from_numpy(base_descriptor(desc))
+    jd = torch.from_numpy(joint_descriptor(desc))
+
+    def part(ix):
+        return _Split(desc, torch.from_numpy(data.obs[ix]), torch.from_numpy(data.actions[ix]), bd, jd)
+
+    return part(idx[n_val:]), part(idx[:n_val])
+
+
+def _loss(model: nn.Module, s: _Split, ix: torch.Tensor | slice) -> torch.Tensor:
+    obs = s.obs[ix]
+    base, joints = split_observation(obs, s.desc.num_joints)
+    b = obs.shape[0]
+    pred = model(base, joints, s.base_desc.expand(b, -1), s.joint_desc.expand(b, -1, -1))
+    return torch.mean((pred - s.actions[ix]) ** 2)
+
+
+@dataclass
+class DistillResult:
+    model: nn.Module
+    history: list[dict] = field(default_factory=list)
+    best_val: float = math.inf
+    seconds: float = 0.0
+
+
+def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 40, batch_size: int = 1024,
+            lr: float = 5e-4, patience: int = 6, val_frac: float = 0.1, seed: int = 0, model: nn.Module | None = None,
+            log=print) -> DistillResult:
+    """Train (or fine-tune ``model``) on all robots' pairs; returns the best-validation model."""
+    if any(d.robot == TEST_ROBOT for d in datasets):
+        raise ValueError(f"{TEST_ROBOT} is the held-out test robot: it never enters distillation")
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    splits = [_split(d, val_frac, rng) for d in datasets]
+    train, val = [s[0] for s in splits], [s[1] for s in splits]
+    model = model if model is not None else make_student(kind)
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
+    per_robot = max(1, batch_size // len(train))
+    steps_per_epoch = max(1, max(len(s.obs) for s in train) // per_robot)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=epochs * steps_per_epoch, eta_min=lr * 0.05)
+    result, best_state, bad, t0 = DistillResult(model), None, 0, time.perf_counter()
+    for epoch in range(epochs):
+        model.train()
+        total = 0.0
+        for _ in range(steps_per_epoch):
+            loss = sum(_loss(model, s, torch.randint(len(s.obs), (per_robot,))) for s in train) / len(train)
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            nn.utils.clip_grad_norm_(model.parameters(), 1.0)
+            opt.step()
+            sched.step()
+            total += loss.item()
+        model.eval()
+        with torch.inference_mode():
+            per = {s.desc.name: float(_loss(model, s, slice(None))) for s in val}
+        v = sum(per.values()) / len(per)
+        result.history.append({"epoch": epoch, "train_mse": total / steps_per_epoch, "val_mse": v, "per_robot": per})
+        log(f"epoch {epoch:3d}  train mse {total / steps_per_epoch:.5f}  val mse {v:.5f}  "
+            + " ".join(f"{k} {x:.4f}" for k, x in per.items()))
+        if v < result.best_val - 1e-6:
+            result.best_val, bad = v, 0
+            best_state = {k: t.detach().clone() for k, t in model.state_dict().items()}
+        else:
+            bad += 1
+            if bad >= patience:
+                log(f"early stop after epoch {epoch} (no val improvement for {patience} epochs)")
+                break
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def save_student(model: nn.Module, path: str | Path, train_robots: list[str], extra: dict | None = None) -> None:
+    torch.save({"format": STUDENT_FORMAT, "student": model.kind, "hparams": model.hparams,
+                "state_dict": model.state_dict(), "train_robots": list(train_robots),
+                "parameters": parameter_count(model), **(extra or {})}, path)
+
+
+# ---- 3. DAgger ------------------------------------------------------------------------------------------------------
+def student_act_fn(model: nn.Module, desc: RobotDescription):
+    policy = RobotPolicy(model, desc).eval()
+
+    def act(obs: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            return policy(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+
+    return act
+
+
+def dagger(model: nn.Module, datasets: list[RobotData], teachers: dict[str, str], rounds: int, pairs: int,
+           num_envs: int, epochs: int, batch_size: int, lr: float, seed: int = 0, log=print
+           ) -> tuple[nn.Module, list[RobotData]]:
+    """Student acts, teachers label, aggregate, retrain; ``rounds`` times."""
+    from unilegs.training.evaluate import load_teacher
+
+    data = {d.robot: d for d in datasets}
+    for r in range(rounds):
+        for robot, ckpt in teachers.items():
+            desc, teacher, cfg = load_teacher(ckpt)
+            new = rollout_pairs(desc, student_act_fn(model, desc), teacher, pairs, num_envs, seed + 100 * (r + 1), cfg,
+                                action_noise=0.0)
+            data[robot] = data[robot].extend(new)
+        log(f"dagger round {r + 1}: {sum(len(d.obs) for d in data.values())} pairs")
+        model = distill(list(data.values()), model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed + r,
+                        log=log).model
+    return model, list(data.values())
+
+
+# ---- 4. Table III ---------------------------------------------------------------------------------------------------
+def normalized_rewards(students: dict[str, nn.Module], teachers: dict[str, str], robots: list[str], episodes: int = 2,
+                       seed: int = 0, terrain: str = "flat") -> dict:
+    """{robot: {"teacher_return": .., "<student>": normalized, "<student>_return": ..}} under identical conditions."""
+    from unilegs.training.evaluate import evaluate_policy, load_teacher
+
+    table: dict[str, dict] = {}
+    for robot in robots:
+        desc, teacher, _ = load_teacher(teachers[robot])
+        t = evaluate_policy(desc, teacher, terrain=terrain, episodes=episodes, seed=seed)
+        row = {"teacher_return": t["return"], "teacher_fall_rate": t["fall_rate"]}
+        for name, model in students.items():
+            s = evaluate_policy(desc, student_act_fn(model, desc), terrain=terrain, episodes=episodes, seed=seed)
+            row[name] = s["return"] / t["return"] if t["return"] > 0 else float("nan")
+            row[f"{name}_return"] = s["return"]
+            row[f"{name}_fall_rate"] = s["fall_rate"]
+        table[robot] = row
+    return table
+
+
+def format_table(table: dict, students: list[str]) -> str:
+    """The paper's Table III as Markdown, training average and the zero-shot test robot separated."""
+    names = {"a1": "A1", "aliengo": "Aliengo", "anymal": "ANYmal", "hexapod": "6-legged", "octopod": "8-legged",
+             "go2": "Go2 (test)"}
+    head = "| Morphology | Teacher | " + " | ".join(f"STU ({s})" for s in students) + " |"
+    lines = [head, "|---" * (2 + len(students)) + "|"]
+    train = [r for r in table if r != TEST_ROBOT]
+    for r in train:
+        lines.append(f"| {names.get(r, r)} | 1.0000 | " + " | ".join(f"{table[r][s]:.4f}" for s in students) + " |")
+    if train:
+        avg = [np.mean([table[r][s] for r in train]) for s in students]
+        lines.append("| *Average (training)* | 1.0000 | " + " | ".join(f"{a:.4f}" for a in avg) + " |")
+    if TEST_ROBOT in table:
+        lines.append(f"| {names[TEST_ROBOT]} | 1.0000 | " + " | ".join(f"{table[TEST_ROBOT][s]:.4f}" for s in students)
+                     + " |")
+    return "\n".join(lines)
+
+
+def save_table(table: dict, path: str | Path) -> None:
+    Path(path).write_text(json.dumps(table, indent=2))
