@@ -36,7 +36,7 @@ def shipped_policy(robot: str) -> Path | None:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="unilegs-run", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--hal", choices=["sim", "go2"], default="sim", help="hardware backend (default: sim)")
+    p.add_argument("--hal", choices=["sim", "go2", "can"], default="sim", help="hardware backend (default: sim)")
     p.add_argument("--robot", default="go2", help="robot description name or .toml path (default: go2)")
     p.add_argument("--policy", help="exported ONNX policy (default: the shipped student for the robot, if any)")
     p.add_argument("--no-policy", action="store_true", help="run the stand controller only")
@@ -64,10 +64,24 @@ def build_parser() -> argparse.ArgumentParser:
     go2.add_argument("--key-prefix", default="", help="zenoh-bridge-dds scope, e.g. go2 -> go2/rt/lowstate")
     go2.add_argument("--port", type=int, default=7447, help="loopback port of the default endpoint (default 7447)")
     go2.add_argument("--zenoh-config", help="zenoh JSON5 config file (TLS, access control); flags apply over it")
+    can = p.add_argument_group("can backend (MIT-mode motors)")
+    can.add_argument("--can-config", help="TOML: interface, channel, rate_hz, [defaults], [motors.<joint>] id = ...")
     return p
 
 
 def make_hal(args: argparse.Namespace, desc):
+    if args.hal == "can":
+        import tomllib
+
+        from unilegs.hal.can.backend import CanHal
+
+        if not args.can_config:
+            raise ValueError("--hal can needs --can-config FILE.toml (bus, motor ids and ranges; see hal/README.md)")
+        try:
+            config = tomllib.loads(Path(args.can_config).read_text())
+        except (OSError, tomllib.TOMLDecodeError) as e:
+            raise ValueError(f"cannot read --can-config {args.can_config}: {e}") from e
+        return CanHal(list(desc.joint_names), config)
     if args.hal == "sim":
         from unilegs.hal.sim import SimHal
 
@@ -112,10 +126,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     # A simulated robot stalls with the process that runs it, so the sim defaults only catch real hangs; on a robot
     # the tight defaults apply (the go2 backend keeps republishing the last target at 500 Hz in between).
-    stale_ms = args.stale_ms if args.stale_ms is not None else (100.0 if args.hal == "go2" else 250.0)
-    overrun_ms = args.overrun_ms if args.overrun_ms is not None else (50.0 if args.hal == "go2" else 250.0)
+    stale_ms = args.stale_ms if args.stale_ms is not None else (250.0 if args.hal == "sim" else 100.0)
+    overrun_ms = args.overrun_ms if args.overrun_ms is not None else (250.0 if args.hal == "sim" else 50.0)
     safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=stale_ms / 1e3, overrun_s=overrun_ms / 1e3)
-    config = LoopConfig(rate_hz=args.rate, duration_s=args.duration, auto=not (args.manual or args.hal == "go2"),
+    config = LoopConfig(rate_hz=args.rate, duration_s=args.duration, auto=not (args.manual or args.hal != "sim"),
                         safety=safety)
     recorder = None
     try:

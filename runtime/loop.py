@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from unilegs.contract import ActionMapping, ObservationHistory, ObservationLayout, observation_frame
-from unilegs.hal.base import HardwareInterface, JointCommand, RobotState
+from unilegs.hal.base import HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.robot import RobotDescription
 from unilegs.runtime.operator import DAMP, QUIT, STAND, WALK, FixedCommand, OperatorInput
 from unilegs.runtime.safety import Fault, SafetyConfig, SafetyFilter
@@ -201,6 +201,10 @@ class ControlLoop:
         op = self.operator.poll(now)
         self._handle_events(op, now, state)
         if self.mode is Mode.DAMP:
+            self._record(now, late, state, op, None, None)
+            return
+        if self.hal.lifecycle is Lifecycle.DAMPING:  # the backend damped by itself (its own link watchdog, a motor)
+            self.trigger_fault(Fault("hal_damped", f"{self.hal.info.name} went to damping on its own"), now)
             self._record(now, late, state, op, None, None)
             return
         fault = self._watchdogs(state, now)

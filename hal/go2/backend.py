@@ -362,14 +362,15 @@ class Go2Hal(HardwareInterface):
         key, st = self.opts.lowstate_key, self.stats
         bad = {k: st[k] for k in ("bad_size", "bad_header", "bad_head", "bad_crc") if st[k]}
         scope = f" --scope {self.opts.prefix}" if self.opts.prefix else ""
-        prefix = f", prefix={self.opts.prefix!r}" if self.opts.prefix else ""
+        prefix = f" --key-prefix {self.opts.prefix}" if self.opts.prefix else ""
         why = f"; frames did arrive but were rejected {bad} (last: {st['last_bad_frame']})" if bad else ""
         return (
             f"no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s "
             f"({self.opts.describe()}){why}. For a local test start the emulator: `unilegs-emulate go2` "
             f"(it serves tcp/127.0.0.1:{self.opts.port}). For the robot run zenoh-bridge-dds on it "
-            f"(`zenoh-bridge-dds -d 0{scope} -l tcp/0.0.0.0:{self.opts.port} --no-multicast-scouting`) and connect "
-            f"with ZenohOptions(connect=('tcp/<robot-ip>:{self.opts.port}',){prefix})"
+            f"(`zenoh-bridge-dds -d 0{scope} -l tcp/<robot-ip>:{self.opts.port} --no-multicast-scouting "
+            f"--allow 'rt/lowstate|rt/lowcmd'`) and connect with "
+            f"`unilegs-run --hal go2 --connect tcp/<robot-ip>:{self.opts.port}{prefix}`"
         )
 
     def _shutdown_session(self) -> None:

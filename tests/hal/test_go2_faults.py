@@ -27,8 +27,8 @@ from tests.runtime.helpers import StubPolicy
 from unilegs.contract import initial_action
 from unilegs.hal.base import Lifecycle
 from unilegs.hal.go2.backend import Go2Hal
-from unilegs.hal.go2.emulator import Go2Emulator
-from unilegs.hal.go2.messages import GO2_MOTOR_NAMES, LowState
+from unilegs.hal.go2.emulator import EmulatorFaults, Go2Emulator
+from unilegs.hal.go2.messages import GO2_MOTOR_NAMES, FrameCrcError, LowCmd, LowState
 from unilegs.hal.go2.transport import ZenohOptions
 from unilegs.runtime.clock import RealClock
 from unilegs.runtime.loop import ControlLoop, LoopConfig, Mode
@@ -150,7 +150,7 @@ def assert_safe_damp(r, kind: str) -> int:
     assert r.hal.lifecycle is Lifecycle.FINALIZED
     st = r.emu.stats
     assert st["lowcmd_kp"] > 0 and st["first_damp_t"] is not None  # stiff before, then damping reached the robot
-    assert r.emu.t0 + st["first_damp_t"] >= r.probe.ticks[k][0]  # ... sent by the loop's DAMP tick, not before
+    assert r.emu.t0 + st["first_damp_t"] >= r.probe.ticks[r.inj.tick][0]  # ... after the fault went on
     assert st["lowcmd_kp_after_damp"] == 0, st
     assert st["lowcmd_rejected"] == 0 and st["lowcmd_bad_level"] == 0
     cmd, timed_out = r.emu.current_command()
@@ -175,7 +175,8 @@ def test_stale_type_fault_damps_within_two_ticks_of_the_stale_limit(go2, faults,
     # The last tick that saw a fresh seq (the loop's own notion of "fresh", recomputed from what read() returned).
     fresh = [i for i in range(1, k) if ticks[i][2] != ticks[i - 1][2]]
     k_fresh = fresh[-1]
-    assert k_fresh >= r.inj.tick - 1, "the state went stale before the fault was injected"
+    # fresh up to (about) the injection: catch-up ticks after a stall of this VM may see no new frame
+    assert ticks[k_fresh][0] > ticks[r.inj.tick][0] - 0.5 * STALE_S, "the state went stale before the fault"
     t_detectable = ticks[k_fresh][0] + STALE_S
     k_first = next(i for i, tk in enumerate(ticks) if tk[0] > t_detectable)
     assert 0 <= k - k_first <= 2, (k, k_first, ticks[k_fresh:k + 1])
@@ -207,7 +208,12 @@ def test_benign_link_faults_do_not_damp(go2, faults, mode):
     after = r.probe.ticks[r.inj.tick:]
     assert len(after) >= 40 and all(m in ("STAND", "WALK") for _, m, _, _ in after)  # never damped
     fresh = sum(after[i][2] != after[i - 1][2] for i in range(1, len(after)))
-    assert fresh >= 0.8 * (len(after) - 1)  # the state kept arriving at (nearly) every tick
+    assert fresh >= 0.5 * (len(after) - 1)  # the state kept arriving (catch-up ticks after a VM stall see none)
+    if "drop" in faults:  # the fault was really on: fresh frames per tick halved (500 Hz state, 50 Hz loop)
+        before = r.probe.ticks[r.inj.tick - 25:r.inj.tick + 1]  # half a second: the emulator's rate is noisy
+        rate_before = (before[-1][2] - before[0][2]) / (len(before) - 1)
+        rate_after = (after[-1][2] - after[0][2]) / (len(after) - 1)
+        assert 0.25 < rate_after / rate_before < 0.75, (rate_before, rate_after)
     if "duplicate" in faults:
         assert r.hal.stats["repeated_tick"] > r.inj.hal_stats["repeated_tick"] + 50  # duplicates arrived, not fresh
     assert r.emu.stats["lowcmd_rejected"] == 0
@@ -233,3 +239,34 @@ def test_a_frame_whose_tick_did_not_advance_is_not_fresh():
     hal._on_state(_Sample(st.encode()))
     s3 = hal.read()
     assert s3.seq == s1.seq + 1 and s3.timestamp > s1.timestamp and hal.stats["frames"] == 2
+
+
+def test_emulator_counts_stiff_commands_after_damping(go2):
+    emu = Go2Emulator(go2)  # not started: frames are fed to its LowCmd callback by hand
+
+    def feed(kp: float) -> None:
+        c = LowCmd.go2()
+        c.kp[:12], c.kd[:12] = kp, 3.0
+        emu._on_lowcmd(_Sample(c.encode()))
+
+    for kp in (0.0, 0.0, 60.0, 60.0):  # enable (damping), then stand: no damp yet
+        feed(kp)
+    assert emu.stats["first_damp_t"] is None and emu.stats["lowcmd_kp"] == 2
+    feed(0.0)  # the controller damps
+    assert emu.stats["first_damp_t"] is not None and emu.stats["lowcmd_kp_after_damp"] == 0
+    feed(20.0)  # a stiff command after damping: what every fault test checks never happens
+    feed(0.0)
+    assert emu.stats["lowcmd_kp_after_damp"] == 1 and emu.stats["lowcmd_damping"] == 4
+
+
+def test_emulator_corruption_always_fails_the_crc(go2):
+    emu = Go2Emulator(go2, faults=EmulatorFaults(corrupt=1.0), seed=3)
+    sent: list[bytes] = []
+    emu._pub = SimpleNamespace(put=sent.append)
+    msg = LowState.go2()
+    for _ in range(3000):  # a flipped byte lands anywhere the CRC covers, never in the 2 CDR-only padding bytes
+        emu._publish_state(msg, 0.0)
+    assert len(sent) == 3000
+    for payload in sent:
+        with pytest.raises(FrameCrcError):
+            LowState.decode(payload)

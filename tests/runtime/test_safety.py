@@ -208,3 +208,19 @@ def test_damp_latches_and_write_is_ignored(go2):
                            tau_ff=np.zeros(12)))
     assert hal.robot.command.kp.max() == 0.0
     hal.close()
+
+
+def test_backend_damping_by_itself_ends_the_loop_in_damp(go2):
+    """A HAL that damps on its own (its link watchdog, a motor fault) takes the loop to DAMP too."""
+    hal, loop, _ = lockstep_loop(go2, hold_policy(go2), duration=3.0, passive_s=0.2, stand_s=0.5)
+
+    class BackendFault:  # stands in for the backend's own watchdog thread
+        def poll(self, now):
+            if now > 1.2 and hal.lifecycle is Lifecycle.ACTIVE:
+                hal.damp()
+            return OperatorInput()
+
+    loop.operator = BackendFault()
+    loop.run()
+    hal.close()
+    assert_damped(hal, loop, "hal_damped")
