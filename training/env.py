@@ -114,7 +114,8 @@ class LocomotionEnv(VecEnv):
         self._reward_params = dict(tracking_coef=float(rc.get("tracking_coef", 4.0)),
                                    clearance_height=float(rc.get("clearance_height", 0.2)) * desc.leg_length,
                                    air_time_threshold=float(rc.get("air_time_threshold", 0.25)),
-                                   max_swing_time=float(rc.get("max_swing_time", 0.5)))
+                                   max_swing_time=float(rc.get("max_swing_time", 0.5)),
+                                   power_distribution_exponent=float(rc.get("power_distribution_exponent", 2.0)))
         tc = cfg["termination"]
         self.min_up_z, self.min_height = float(tc["min_up_z"]), float(tc["min_height_frac"]) * desc.base_height
         init = cfg["randomization"].get("init", {})
@@ -138,7 +139,6 @@ class LocomotionEnv(VecEnv):
         self.last_contact = np.zeros((N, nf), dtype=bool)
         self.foot_pos_prev = np.zeros((N, nf, 3))
         self.spawn = np.zeros((N, 3))
-        self.episode_sums = np.zeros((len(self.reward_fn.names), N))
         self._unstable = np.zeros(N, dtype=bool)
         self.extras: dict = {}
         self._reset_envs(np.arange(N), initial=True)
@@ -187,11 +187,11 @@ class LocomotionEnv(VecEnv):
                          action_prev=action_prev, action_prev2=action_prev2, **self._reward_params)
         reward, terms = self.reward_fn(rs)
         self.dq_prev = st["dq"]
-        self.episode_sums += terms
 
         finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
         terminated = self.terminated(st) | self._unstable | ~finite
-        time_out = elb.numpy() >= self.max_episode_length
+        reward[~finite] = 0.0
+        time_out = (elb.numpy() >= self.max_episode_length) & ~terminated  # a fall on the last step is a fall
         done = terminated | time_out
         self._unstable[:] = False
         self.extras = {"time_outs": torch.from_numpy(time_out.astype(np.float32)),
@@ -357,7 +357,6 @@ class LocomotionEnv(VecEnv):
         self.last_contact[ids] = False
         self.foot_pos_prev[ids] = self.site_xpos[ids][:, self._feet]
         self.episode_length_buf[torch.from_numpy(ids)] = 0
-        self.episode_sums[:, ids] = 0.0
 
     def _log(self, terms: np.ndarray, rs: RewardState, terminated: np.ndarray) -> dict:
         """Per-step means, averaged by rsl_rl's logger over an iteration: reward/<term>, metrics/*, terrain/*."""

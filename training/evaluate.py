@@ -49,9 +49,13 @@ def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4)
 
 
 def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat", episodes: int = 2,
-                    commands: tuple[tuple[float, float, float], ...] = DEFAULT_COMMANDS, seed: int = 0,
+                    commands: tuple[tuple[float, float, float], ...] | None = None, seed: int = 0,
                     cfg: dict | None = None, level: int = 4) -> dict:
-    """Score ``act_fn`` on ``desc``; returns the metric means and a per-command breakdown."""
+    """Score ``act_fn`` on ``desc``; returns the metric means and a per-command breakdown.
+
+    ``commands`` defaults to ``DEFAULT_COMMANDS``; each is run ``episodes`` times (one env each, seeds fixed by ``seed``).
+    """
+    commands = DEFAULT_COMMANDS if commands is None else commands
     cfg = eval_config(terrain, cfg, level)
     cmds = np.repeat(np.asarray(commands, dtype=np.float64), episodes, axis=0)
     lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])

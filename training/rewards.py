@@ -55,9 +55,10 @@ class RewardState:
     clearance_height: float = 0.08
     air_time_threshold: float = 0.25
     max_swing_time: float = 0.5
+    power_distribution_exponent: float = 2.0
 
 
-# ---- the paper's Table II ---------------------------------------------------------------------------------------------
+# ---- the paper's Table II --------------------------------------------------------------------------------------------
 def lin_vel_tracking(s: RewardState) -> np.ndarray:
     err = np.sum((s.command[:, :2] - s.lin_vel[:, :2]) ** 2, axis=1)
     return np.exp(-s.tracking_coef * err)
@@ -104,10 +105,11 @@ def smoothness(s: RewardState) -> np.ndarray:
 
 
 def power_distribution(s: RewardState) -> np.ndarray:
-    return np.var(s.tau * s.dq, axis=1) ** 2
+    """var over joints of tau * dq, to the power 2 as Table II writes it (``power_distribution_exponent``)."""
+    return np.var(s.tau * s.dq, axis=1) ** s.power_distribution_exponent
 
 
-# ---- extras -------------------------------------------------------------------------------------------------------------
+# ---- extras ----------------------------------------------------------------------------------------------------------
 def _moving(s: RewardState) -> np.ndarray:
     return (np.linalg.norm(s.command[:, :2], axis=1) > 0.1) | (np.abs(s.command[:, 2]) > 0.1)
 
@@ -119,13 +121,15 @@ def feet_air_time(s: RewardState) -> np.ndarray:
 
 
 def swing_height(s: RewardState) -> np.ndarray:
-    """Mean over feet of min(h / h_des, 1) for feet in the air, for at most max_swing_time per swing.
+    """Mean over feet of min(h / h_des, 1) for feet in the air (< max_swing_time), times lin_vel_tracking.
 
-    Pays for lifting feet (the gait) without a clock; the cap stops a foot held up from paying forever.
+    Pays for lifting feet (the gait) without a clock. The cap stops a foot held up from paying forever; the product
+    with the tracking term makes lifting feet pay only while the robot moves as commanded (ungated, a 2-minute
+    probe learned to step in place instead of walking).
     """
     lifted = (~s.contact) & (s.air_time < s.max_swing_time)
     h = np.clip(s.foot_height / s.clearance_height, 0.0, 1.0)
-    return np.mean(h * lifted, axis=1) * _moving(s)
+    return np.mean(h * lifted, axis=1) * _moving(s) * lin_vel_tracking(s)
 
 
 def stand_still(s: RewardState) -> np.ndarray:

@@ -10,7 +10,8 @@ height 0 on its border, so neighbouring tiles join without a step. Tile types:
 
 * ``flat``; ``slope_up`` / ``slope_down``: a pyramid rising / falling towards the platform at 5..25 deg;
 * ``stairs_up`` / ``stairs_down``: pyramid stairs, step height 0.1..0.3 x leg length;
-* ``rough``: uniform noise on a 0.1 m lattice; ``gaps``: a ring-shaped ditch of width 0.1..0.6 x leg around the platform.
+* ``rough``: uniform noise on a 0.1 m lattice;
+* ``gaps``: a ring-shaped ditch of width 0.1..0.6 x leg around the platform.
 
 Curriculum (legged_gym's rule): at an env's reset, it moves one level up if it walked farther than half a tile, down
 if it walked less than half of its commanded distance; past the top level it restarts on a random level.

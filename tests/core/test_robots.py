@@ -84,7 +84,9 @@ def test_description_loads_and_is_consistent(name):
     assert np.all(desc.joint_lower <= a_lo) and np.all(a_hi <= desc.joint_upper)
     assert np.all(desc.q_range > 0.1), "action ranges too narrow to walk"
     assert desc.control_decimation == 4
-    assert (desc.kp, desc.kd) == (20.0, 0.5)
+    # the paper's uniform gains, except the two heavy quadrupeds that cannot stand on them (see their files)
+    expected = {"aliengo": (40.0, 1.0), "anymal": (80.0, 2.0)}.get(desc.name, (20.0, 0.5))
+    assert (desc.kp, desc.kd) == expected
     assert desc.total_mass > 5.0
 
 

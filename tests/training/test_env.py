@@ -118,10 +118,15 @@ def test_timeouts(go2):
     env = LocomotionEnv(go2, small_cfg())
     env.episode_length_buf[:] = env.max_episode_length - 1
     env.episode_length_buf[3] = 5
+    qpos = env.home.copy()
+    qpos[:3] = env.qpos[7, :3]
+    qpos[3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]  # env 7 falls on its last step: a fall, not a time-out
+    env.set_state([7], qpos[None], np.zeros((1, env.model.nv)))
     _, _, done, ex = env.step(torch.zeros(8, 12))
     to = ex["time_outs"].numpy()
     assert to[3] == 0 and done[3] == 0
-    assert np.all(to[[0, 1, 2, 4, 5, 6, 7]] == 1) and np.all(done.numpy()[to > 0] == 1)
+    assert to[7] == 0 and done[7] == 1
+    assert np.all(to[[0, 1, 2, 4, 5, 6]] == 1) and np.all(done.numpy()[to > 0] == 1)
     assert np.all(env.episode_length_buf.numpy()[to > 0] == 0)
 
 

@@ -54,7 +54,7 @@ HAND = {
     "smoothness": (0.5 - 0.4 + 0.0) ** 2 + (-0.5 - 0.0 + 0.1) ** 2,
     "power_distribution": np.var([6.0, -4.0]) ** 2,                # tau * dq = (6, -4), var 25, squared 625
     "feet_air_time": 0.4 - 0.25,                                   # foot 2 touched down after 0.4 s
-    "swing_height": (0.02 / 0.08) / 2,                             # foot 1 in the air at 2 cm of 8 cm; mean of 2 feet
+    "swing_height": (0.02 / 0.08) / 2 * math.exp(-4 * (0.2 ** 2 + 0.3 ** 2)),  # foot 1 up 2 of 8 cm; x tracking
     "stand_still": 0.0,                                            # a motion is commanded
 }
 
@@ -76,6 +76,8 @@ def test_gated_extras():
     assert R.stand_still(state(**still))[0] == pytest.approx(0.1 + 0.2)
     # a foot held up longer than max_swing_time earns nothing
     assert R.swing_height(state(air_time=np.array([[0.6, 0.0]])))[0] == 0.0
+    # the milder reading of Table II's power_distribution
+    assert R.power_distribution(state(power_distribution_exponent=1.0))[0] == pytest.approx(25.0)
     # perfect tracking scores the maximum 1
     assert R.lin_vel_tracking(state(lin_vel=np.array([[1.0, 0.5, 0.0]])))[0] == 1.0
 

@@ -31,6 +31,7 @@ def test_presets_resolve_and_round_trip():
         load_config("gpu-cluster")
 
 
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch 2.13 deprecates torch.jit.script; rsl_rl uses it
 def test_layernorm_model_has_a_layernorm_after_each_hidden_layer():
     obs = TensorDict({"policy": torch.zeros(3, 20)}, batch_size=[3])
     m = LayerNormMLPModel(obs, {"actor": ["policy"]}, "actor", 4, hidden_dims=[32, 16], obs_normalization=True,
@@ -85,6 +86,17 @@ def test_eval_on_a_tiny_budget(run_dir, capsys):
     zero, walk = res["per_command"][1], res["per_command"][0]
     assert zero["tracking"] > 0.95 and walk["tracking"] < 0.5 and zero["fall"] == 0.0
     assert 0.4 < walk["lin_vel_error"] < 0.6
+
+
+def test_eval_cli(run_dir, capsys, monkeypatch):
+    import unilegs.training.evaluate as ev
+
+    monkeypatch.setattr(ev, "DEFAULT_COMMANDS", ((0.5, 0.0, 0.0),))  # one 20 s episode keeps the test short
+    assert eval_main(["teacher", "--robot", "go2", "--checkpoint", str(run_dir / "model_1.pt"), "--episodes", "1"]) == 0
+    out = capsys.readouterr().out
+    for key in ("mean episode return", "lin-vel error", "yaw-rate error", "lin-vel tracking", "fall rate"):
+        assert key in out
+    assert eval_main(["teacher", "--robot", "a1", "--checkpoint", str(run_dir / "model_1.pt")]) == 2  # wrong robot
 
 
 def test_plot(run_dir, tmp_path):
