@@ -100,6 +100,7 @@ class ControlLoop:
         self._prev_action = np.zeros(desc.num_joints)
         self._last_seq, self._last_fresh = -1, 0.0
         self._quit = False
+        self._limit_logged: dict[str, float] = {}
 
     # ---- mode changes ---------------------------------------------------------------------------------------------
     def _enter(self, mode: Mode, now: float, state: RobotState | None = None) -> None:
@@ -287,9 +288,23 @@ class ControlLoop:
             self._prev_action = action
             target = self.mapping.to_targets(action)
             kp, kd = self.kp_walk, self.kd_walk
+        before = dict(self.safety.counts)
         target = self.safety.clamp_targets(target, self._prev_target, state.q, kp)
+        self._log_limits(before, now)
         self._prev_target = target
         return JointCommand(q=target, dq=zeros, kp=kp, kd=kd, tau_ff=zeros.copy()), action
+
+    def _log_limits(self, before: dict, now: float) -> None:
+        """Record every limit that acted this tick (telemetry always; the console at most once a second per limit)."""
+        for name, count in self.safety.counts.items():
+            acted = count - before.get(name, 0)
+            if not acted:
+                continue
+            if self.recorder:
+                self.recorder.event(now, "limit", f"{name}: {acted} joint(s) clamped")
+            if now - self._limit_logged.get(name, -1e9) >= 1.0:
+                self._limit_logged[name] = now
+                self.log(f"unilegs: safety limit {name} acted on {acted} joint(s) (total {count})")
 
     def observation_frame(self, state: RobotState, velocity: np.ndarray) -> np.ndarray:
         """The contract's newest frame from a HAL state: IMU gyro and quaternion, joints, command, last action."""

@@ -174,9 +174,11 @@ class TestLimits:
 
     def test_limits_count_in_a_run(self, go2):
         big = StubPolicy(go2, lambda obs, k: np.ones(12))
-        hal, loop, _ = run_walk(go2, big, duration=1.5, safety=SafetyConfig(max_target_step=0.02, max_tilt_deg=89,
-                                                                           velocity_fraction=10))
+        hal, loop, probe = run_walk(go2, big, duration=1.5, safety=SafetyConfig(max_target_step=0.02, max_tilt_deg=89,
+                                                                               velocity_fraction=10))
         assert loop.safety.counts["target_step"] > 0
+        logged = [d for _, kind, d in probe.events if kind == "limit"]
+        assert logged and logged[0].startswith("target_step")  # every activation reaches the recording
 
     def test_check_state_passes_a_normal_state(self, go2):
         f = SafetyFilter(go2)
