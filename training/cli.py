@@ -1,4 +1,6 @@
-"""Command lines: ``unilegs-train teacher|plot`` and ``unilegs-eval teacher``.
+"""Command lines: ``unilegs-train teacher|collect|student|plot`` and ``unilegs-eval teacher|student``.
+
+Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``distill_cli.py``.
 
     unilegs-train teacher --robot a1 [--preset cpu|paper] [--iterations N] [--resume] [--terrain flat|rough|mixed]
                           [--out DIR] [--seed S] [--envs N]
@@ -28,6 +30,9 @@ def _train_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default=None, help="run directory (default runs/teacher/<robot>-<preset>)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--envs", type=int, default=None, help="number of parallel envs (default: the preset's)")
+    from unilegs.training.distill_cli import add_parsers
+
+    add_parsers(sub)
     pl = sub.add_parser("plot", help="plot the training curves of runs (the paper's Fig. 2)")
     pl.add_argument("--runs", nargs="+", required=True, help="run directories (one curve each)")
     pl.add_argument("--out", default="runs/teacher_curves.png")
@@ -45,6 +50,10 @@ def train_main(argv: list[str] | None = None) -> int:
         run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over)
         print(f"unilegs-train: done; checkpoints and logs in {run}")
         return 0
+    if args.cmd in ("collect", "student"):
+        from unilegs.training import distill_cli
+
+        return distill_cli.collect_main(args) if args.cmd == "collect" else distill_cli.student_main(args)
     from unilegs.training.plot import plot_runs
 
     out = plot_runs(args.runs, args.out, args.tag, args.smooth)
@@ -62,11 +71,18 @@ def _eval_parser() -> argparse.ArgumentParser:
     t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
+    from unilegs.training.distill_cli import eval_parser
+
+    eval_parser(sub)
     return p
 
 
 def eval_main(argv: list[str] | None = None) -> int:
     args = _eval_parser().parse_args(argv)
+    if args.cmd == "student":
+        from unilegs.training.distill_cli import eval_student_main
+
+        return eval_student_main(args)
     from unilegs.training.evaluate import evaluate_policy, format_result, load_teacher
 
     desc, act, cfg = load_teacher(args.checkpoint, args.robot)

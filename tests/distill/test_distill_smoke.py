@@ -94,3 +94,34 @@ def test_export_cli_reports_errors(tmp_path, capsys):
 
     assert main([str(tmp_path / "missing.pt")]) == 2
     assert "checkpoint not found" in capsys.readouterr().err
+
+
+def test_student_cli_on_tiny_data(tmp_path, tiny_data, capsys):
+    from unilegs.training.cli import train_main
+
+    for d in tiny_data:
+        d.save(tmp_path / f"{d.robot}.npz")
+    out = tmp_path / "mlp.pt"
+    rc = train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--out", str(out)])
+    assert rc == 0 and out.is_file()
+    _, meta = load_student(out)
+    assert meta["train_robots"] == ["a1", "hexapod"] and meta["history"]
+
+
+def test_student_cli_without_data_is_a_clear_error(tmp_path, capsys):
+    from unilegs.training.cli import train_main
+
+    assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path)]) == 2
+    assert "no datasets" in capsys.readouterr().err
+
+
+def test_table_and_bar_plot(tmp_path):
+    from unilegs.training.distill import format_table
+    from unilegs.training.distill_cli import bar_plot
+
+    table = {r: {"transformer": v, "mlp": v - 0.05} for r, v in
+             (("a1", 0.8), ("aliengo", 0.97), ("anymal", 0.96), ("hexapod", 0.99), ("octopod", 0.98), ("go2", 0.72))}
+    md = format_table(table, ["transformer", "mlp"])
+    assert "| *Average (training)* | 1.0000 | 0.9400 | 0.8900 |" in md and md.strip().endswith("| 0.7200 | 0.6700 |")
+    bar_plot(table, ["transformer", "mlp"], tmp_path / "t.png")
+    assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -1,0 +1,167 @@
+"""Command lines of the second stage: ``unilegs-train collect|student`` and ``unilegs-eval student``.
+
+    unilegs-train collect --teachers runs/teacher [--preset cpu|paper] [--out runs/distill/data]
+    unilegs-train student --kind transformer|mlp [--data runs/distill/data] [--preset cpu] [--dagger] [--out F.pt]
+    unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt --teachers runs/teacher
+                         [--episodes 2] [--out runs/distill/table3]
+
+Teachers are found as the newest ``model_*.pt`` in ``<teachers>/<robot>-cpu`` (or ``--teacher robot=path``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from unilegs.training.distill import (
+    PRESETS, TEST_ROBOT, TRAIN_ROBOTS, RobotData, dagger, distill, format_table, normalized_rewards, save_student,
+)
+
+
+def add_parsers(sub) -> None:
+    c = sub.add_parser("collect", help="roll out every training teacher and store (obs, teacher action) pairs")
+    _teacher_args(c)
+    c.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
+    c.add_argument("--out", default="runs/distill/data")
+    c.add_argument("--seed", type=int, default=0)
+    s = sub.add_parser("student", help="distil the collected pairs into one student")
+    s.add_argument("--kind", choices=("transformer", "mlp"), required=True)
+    s.add_argument("--data", default="runs/distill/data")
+    s.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
+    s.add_argument("--epochs", type=int, help="default: the preset's")
+    s.add_argument("--dagger", action="store_true", help="refine with DAgger rounds (needs --teachers)")
+    _teacher_args(s)
+    s.add_argument("--out", help="checkpoint path (default runs/distill/<kind>.pt)")
+    s.add_argument("--seed", type=int, default=0)
+
+
+def _teacher_args(p) -> None:
+    p.add_argument("--teachers", default="runs/teacher", help="folder with <robot>-cpu/model_*.pt runs")
+    p.add_argument("--teacher", action="append", default=[], help="robot=checkpoint, overrides --teachers")
+
+
+def find_teachers(folder: str, explicit: list[str], robots) -> dict[str, str]:
+    from unilegs.training.train import latest_checkpoint
+
+    found = {}
+    for robot in robots:
+        ckpt = latest_checkpoint(Path(folder) / f"{robot}-cpu")
+        if ckpt is not None:
+            found[robot] = str(ckpt)
+    for item in explicit:
+        robot, _, path = item.partition("=")
+        found[robot] = path
+    return found
+
+
+def collect_main(args) -> int:
+    from unilegs.training.distill import collect
+
+    teachers = find_teachers(args.teachers, args.teacher, TRAIN_ROBOTS)
+    missing = [r for r in TRAIN_ROBOTS if r not in teachers]
+    if missing:
+        print(f"unilegs-train collect: no teacher for {missing} (train them with unilegs-train teacher)",
+              file=sys.stderr)
+        if not teachers:
+            return 2
+    p = PRESETS[args.preset]
+    Path(args.out).mkdir(parents=True, exist_ok=True)
+    for robot, ckpt in teachers.items():
+        data = collect(ckpt, p["pairs"], p["collect_envs"], args.seed)
+        data.save(Path(args.out) / f"{robot}.npz")
+        print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}")
+    return 0
+
+
+def student_main(args) -> int:
+    files = sorted(Path(args.data).glob("*.npz"))
+    datasets = [RobotData.load(f) for f in files]
+    datasets = [d for d in datasets if d.robot != TEST_ROBOT]
+    if not datasets:
+        print(f"unilegs-train student: no datasets in {args.data} (run unilegs-train collect)", file=sys.stderr)
+        return 2
+    p = PRESETS[args.preset]
+    epochs = args.epochs or p["epochs"]
+    print(f"unilegs-train student: {args.kind} on {[d.robot for d in datasets]}, "
+          f"{sum(len(d.obs) for d in datasets)} pairs, {epochs} epochs")
+    res = distill(datasets, kind=args.kind, epochs=epochs, batch_size=p["batch_size"], lr=p["lr"],
+                  patience=p["patience"], seed=args.seed)
+    model = res.model
+    if args.dagger:
+        teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
+        model, datasets = dagger(model, datasets, teachers, p["dagger_rounds"], p["dagger_pairs"], p["collect_envs"],
+                                 max(2, epochs // 4), p["batch_size"], p["lr"] * 0.5, args.seed)
+    out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_student(model, out, [d.robot for d in datasets],
+                 {"best_val_mse": res.best_val, "history": res.history, "dagger": args.dagger})
+    print(f"unilegs-train student: wrote {out} (best val mse {res.best_val:.5f}, {res.seconds:.0f} s)")
+    return 0
+
+
+def eval_parser(sub) -> None:
+    e = sub.add_parser("student", help="normalized reward of students vs teachers (the paper's Table III)")
+    e.add_argument("--students", nargs="+", required=True, help="student checkpoints (.pt)")
+    _teacher_args(e)
+    e.add_argument("--episodes", type=int, default=2)
+    e.add_argument("--seed", type=int, default=0)
+    e.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    e.add_argument("--out", default="runs/distill/table3", help="writes <out>.md, <out>.json and <out>.png")
+
+
+def eval_student_main(args) -> int:
+    from unilegs.export.cli import CheckpointError, load_student
+
+    students = {}
+    try:
+        for path in args.students:
+            model, meta = load_student(path)
+            students[Path(path).stem] = model
+    except CheckpointError as e:
+        print(f"unilegs-eval: {e}", file=sys.stderr)
+        return 2
+    robots = [*TRAIN_ROBOTS, TEST_ROBOT]
+    teachers = find_teachers(args.teachers, args.teacher, robots)
+    missing = [r for r in robots if r not in teachers]
+    if missing:
+        print(f"unilegs-eval: no teacher to normalise {missing}; those rows are left out", file=sys.stderr)
+    table = normalized_rewards(students, teachers, [r for r in robots if r in teachers], args.episodes, args.seed,
+                               args.terrain)
+    md = format_table(table, list(students))
+    print(md)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".md").write_text(md + "\n")
+    out.with_suffix(".json").write_text(json.dumps(table, indent=2))
+    bar_plot(table, list(students), out.with_suffix(".png"))
+    print(f"unilegs-eval: wrote {out.with_suffix('.md')}, .json, .png")
+    return 0
+
+
+def bar_plot(table: dict, students: list[str], path: Path) -> None:
+    """Grouped bars of normalized reward per robot (no plotting library needed)."""
+    from unilegs.training.plot import _text, _write_png
+
+    robots = list(table)
+    w, h, pad = 120 * len(robots) + 80, 360, 40
+    img = np.full((h, w, 3), 255, dtype=np.uint8)
+    colors = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40)]
+    base = h - pad
+    top = max(1.2, max((table[r][s] for r in robots for s in students if np.isfinite(table[r][s])), default=1.0))
+    for i, r in enumerate(robots):
+        x0 = pad + i * 120
+        for k, s in enumerate(students):
+            v = table[r][s]
+            if not np.isfinite(v):
+                continue
+            bh = int(max(v, 0) / top * (h - 2 * pad))
+            img[base - bh:base, x0 + 10 + 30 * k:x0 + 36 + 30 * k] = colors[k % len(colors)]
+        _text(img, x0 + 5, base + 8, r[:8], (0, 0, 0), 1)
+    one = base - int(1.0 / top * (h - 2 * pad))
+    img[one, pad:w - 10] = (120, 120, 120)
+    for k, s in enumerate(students):
+        _text(img, pad + 10, 8 + 12 * k, s[:24], colors[k % len(colors)], 1)
+    _write_png(path, img)
