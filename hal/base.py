@@ -103,6 +103,8 @@ class HardwareInterface(abc.ABC):
     """The small interface every backend (sim, go2, can) implements; the runtime loop only talks to this."""
 
     lifecycle: Lifecycle = Lifecycle.UNCONFIGURED
+    last_fault: str | None = None
+    """Why the backend damped on its own (its link watchdog, a motor error), for the runtime's fault report."""
 
     @property
     @abc.abstractmethod

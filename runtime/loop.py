@@ -205,7 +205,8 @@ class ControlLoop:
             self._record(now, late, state, op, None, None)
             return
         if self.hal.lifecycle is Lifecycle.DAMPING:  # the backend damped by itself (its own link watchdog, a motor)
-            self.trigger_fault(Fault("hal_damped", f"{self.hal.info.name} went to damping on its own"), now)
+            why = getattr(self.hal, "last_fault", None) or "no reason given"
+            self.trigger_fault(Fault("hal_damped", f"{self.hal.info.name} went to damping on its own ({why})"), now)
             self._record(now, late, state, op, None, None)
             return
         fault = self._watchdogs(state, now)

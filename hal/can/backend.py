@@ -283,6 +283,7 @@ class CanHal(HardwareInterface):
             self._fault(f"no reply for {self.reply_timeout_s * 1e3:.0f} ms from {new}")
 
     def _fault(self, why: str) -> None:
+        self.last_fault = why
         with self._lock:
             self._stats["faults"].append(why)
         if self.lifecycle is Lifecycle.ACTIVE:

@@ -326,6 +326,7 @@ class Go2Hal(HardwareInterface):
                 self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
 
     def _fault(self, why: str) -> None:
+        self.last_fault = why
         with self._state_lock:
             self._stats["faults"].append(why)
         self.damp()

@@ -27,13 +27,14 @@ from unilegs.runtime.operator import OperatorInput
 from unilegs.runtime.safety import SafetyConfig
 
 STALE_S = 0.3
+REPLY_TIMEOUT_S = 0.2  # the HAL's own per-motor watchdog, shorter than the loop's: it fires first
 FAULTY = 6  # FL_calf_joint (description joint 5)
 FAULTY_JOINT = "FL_calf_joint"
 
 
 def config(channel: str, joint_names) -> dict:
     return {
-        "interface": "virtual", "channel": channel, "rate_hz": 100, "reply_timeout_s": 0.2, "damp_kd": 2.0,
+        "interface": "virtual", "channel": channel, "rate_hz": 100, "reply_timeout_s": REPLY_TIMEOUT_S, "damp_kd": 2.0,
         "defaults": {"v_min": -50, "v_max": 50, "t_min": -25, "t_max": 25},
         "motors": {name: {"id": i + 1} for i, name in enumerate(joint_names)},
     }  # fmt: skip
@@ -121,11 +122,11 @@ def assert_safe_damp(r, kind: str) -> int:
     return k
 
 
-def assert_stale_within_two_ticks(r, k: int) -> None:
+def assert_stale_within_two_ticks(r, k: int, limit_s: float = STALE_S) -> None:
     ticks = r.probe.ticks
     fresh = [i for i in range(1, k) if ticks[i][2] != ticks[i - 1][2]]
     assert fresh and ticks[fresh[-1]][0] > ticks[r.inj.tick][0] - 0.5 * STALE_S, "stale before the fault"
-    t_detectable = ticks[fresh[-1]][0] + STALE_S
+    t_detectable = ticks[fresh[-1]][0] + limit_s
     k_first = next(i for i, tk in enumerate(ticks) if tk[0] > t_detectable)
     assert 0 <= k - k_first <= 2, (k, k_first)
 
@@ -141,9 +142,10 @@ def assert_stale_within_two_ticks(r, k: int) -> None:
 )
 def test_a_motor_that_stops_answering_ends_in_damp(go2, faults):
     r = run_with_fault(go2, faults)
-    k = assert_safe_damp(r, "stale_state")
-    assert_stale_within_two_ticks(r, k)
-    # The HAL's own watchdog named the motor and damped too (reply timeout 0.2 s < the loop's 0.3 s).
+    # The HAL's own watchdog (reply timeout 0.2 s < the loop's 0.3 s) damps first; the loop follows it at once.
+    k = assert_safe_damp(r, "hal_damped")
+    assert_stale_within_two_ticks(r, k, REPLY_TIMEOUT_S)
+    # ... and it named the motor.
     assert FAULTY_JOINT in r.hal_stats["stale"] and any(FAULTY_JOINT in f for f in r.hal_stats["faults"])
     frozen = r.emu.motors[FAULTY]
     if faults.freeze:

@@ -170,7 +170,9 @@ def test_an_emulator_fault_from_the_command_line_ends_in_damp(go2_desc, capsys):
     out = capsys.readouterr().out
     assert rc == cli.EXIT_FAULT, out
     assert transitions(out) == [("PASSIVE", "STAND"), ("STAND", "DAMP")], out
-    assert "stale_state" in faults_line(out), out
+    # the loop's stale watchdog or the HAL's own (same limit) names it: whichever fires first
+    line = faults_line(out)
+    assert "stale_state" in line or ("hal_damped" in line and "stale" in line), out
     assert any("fault freeze=True" in ln for ln in emu.lines)
     st = emu.reports[-1]["stats"]
     assert st["first_damp_t"] is not None and st["first_damp_t"] >= 3.5, st
