@@ -33,6 +33,9 @@ def _train_parser() -> argparse.ArgumentParser:
     from unilegs.training.distill_cli import add_parsers
 
     add_parsers(sub)
+    pk = sub.add_parser("pack", help="copy a run's newest teacher (actor + config only) to a small folder")
+    pk.add_argument("--run", required=True, help="run directory with model_*.pt and config.toml")
+    pk.add_argument("--out", required=True, help="destination folder, e.g. models/teachers/go2")
     pl = sub.add_parser("plot", help="plot the training curves of runs (the paper's Fig. 2)")
     pl.add_argument("--runs", nargs="+", required=True, help="run directories (one curve each)")
     pl.add_argument("--out", default="runs/teacher_curves.png")
@@ -49,6 +52,11 @@ def train_main(argv: list[str] | None = None) -> int:
         over = {"env": {"num_envs": args.envs}} if args.envs else None
         run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over)
         print(f"unilegs-train: done; checkpoints and logs in {run}")
+        return 0
+    if args.cmd == "pack":
+        from unilegs.training.train import pack_teacher
+
+        print(f"unilegs-train pack: wrote {pack_teacher(args.run, args.out)}")
         return 0
     if args.cmd in ("collect", "student"):
         from unilegs.training import distill_cli

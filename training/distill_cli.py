@@ -1,11 +1,12 @@
 """Command lines of the second stage: ``unilegs-train collect|student`` and ``unilegs-eval student``.
 
-    unilegs-train collect --teachers runs/teacher [--preset cpu|paper] [--out runs/distill/data]
+    unilegs-train collect [--teachers models/teachers] [--preset cpu|paper] [--out runs/distill/data]
     unilegs-train student --kind transformer|mlp [--data runs/distill/data] [--preset cpu] [--dagger] [--out F.pt]
-    unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt --teachers runs/teacher
+    unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt [--teachers models/teachers]
                          [--episodes 2] [--out runs/distill/table3]
 
-Teachers are found as the newest ``model_*.pt`` in ``<teachers>/<robot>-cpu`` (or ``--teacher robot=path``).
+Teachers are found as the newest ``model_*.pt`` in ``<teachers>/<robot>`` or ``<teachers>/<robot>-cpu`` (default
+``models/teachers``, where ``unilegs-train pack`` puts them), or given as ``--teacher robot=path``.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ def add_parsers(sub) -> None:
 
 
 def _teacher_args(p) -> None:
-    p.add_argument("--teachers", default="runs/teacher", help="folder with <robot>-cpu/model_*.pt runs")
+    p.add_argument("--teachers", default="models/teachers",
+                   help="folder with <robot>/ or <robot>-cpu/ holding model_*.pt (default models/teachers)")
     p.add_argument("--teacher", action="append", default=[], help="robot=checkpoint, overrides --teachers")
 
 
@@ -48,9 +50,11 @@ def find_teachers(folder: str, explicit: list[str], robots) -> dict[str, str]:
 
     found = {}
     for robot in robots:
-        ckpt = latest_checkpoint(Path(folder) / f"{robot}-cpu")
-        if ckpt is not None:
-            found[robot] = str(ckpt)
+        for run in (Path(folder) / robot, Path(folder) / f"{robot}-cpu"):
+            ckpt = latest_checkpoint(run)
+            if ckpt is not None:
+                found[robot] = str(ckpt)
+                break
     for item in explicit:
         robot, _, path = item.partition("=")
         found[robot] = path

@@ -113,3 +113,24 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
           flush=True)
     runner.learn(n, init_at_random_ep_len=not resume)
     return run_dir
+
+
+def pack_teacher(run_dir: str | Path, out_dir: str | Path) -> Path:
+    """A small, committable copy of a run's newest teacher: the actor weights (no optimizer, no critic) and config.
+
+    ``load_teacher`` reads the result like a full checkpoint (it only needs ``actor_state_dict`` and the config).
+    """
+    import shutil
+
+    ckpt = latest_checkpoint(run_dir)
+    if ckpt is None:
+        raise FileNotFoundError(f"no model_*.pt checkpoint in {run_dir}")
+    state = torch.load(ckpt, map_location="cpu", weights_only=False)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for old in out.glob("model_*.pt"):
+        old.unlink()
+    dest = out / ckpt.name  # keeps the model_<iteration>.pt name, so latest_checkpoint finds it
+    torch.save({"actor_state_dict": state["actor_state_dict"], "iter": state.get("iter"), "source": str(ckpt)}, dest)
+    shutil.copy(Path(run_dir) / "config.toml", out / "config.toml")
+    return dest

@@ -105,3 +105,17 @@ def test_plot(run_dir, tmp_path):
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
     assert (tmp_path / "curves.csv").read_text().startswith("run,iteration,value\ngo2,")
+
+
+def test_pack_keeps_a_small_loadable_teacher(run_dir, tmp_path):
+    """unilegs-train pack: actor + config only, still loadable by load_teacher with the same actions."""
+    from unilegs.training.train import latest_checkpoint
+
+    assert train_main(["pack", "--run", str(run_dir), "--out", str(tmp_path / "go2")]) == 0
+    packed = latest_checkpoint(tmp_path / "go2")
+    full = latest_checkpoint(run_dir)
+    assert packed.name == full.name and packed.stat().st_size < full.stat().st_size
+    _, act_full, _ = load_teacher(full)
+    _, act_packed, _ = load_teacher(packed)
+    obs = np.random.default_rng(0).normal(size=(4, 225)).astype(np.float32)
+    np.testing.assert_array_equal(act_full(obs), act_packed(obs))
