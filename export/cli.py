@@ -66,15 +66,35 @@ def export_student(checkpoint: str | Path, robot: str, output: str | Path | None
     return export_policy(RobotPolicy(model, desc), desc, out, extra, recorded_obs)
 
 
+def export_teacher(checkpoint: str | Path, output: str | Path | None = None):
+    """Export a teacher's actor (rsl_rl, normaliser included) for the robot it was trained on."""
+    from unilegs.export.onnx_io import export_policy
+    from unilegs.training.evaluate import load_teacher_actor
+
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    try:
+        desc, actor, cfg = load_teacher_actor(path)
+    except (KeyError, RuntimeError, TypeError) as e:
+        raise CheckpointError(f"{path}: not a teacher checkpoint with a config.toml beside it ({e})") from e
+    out = Path(output) if output else path.with_name(f"teacher_{desc.name}.onnx")
+    return export_policy(actor.as_onnx(verbose=False), desc, out, {"teacher": path.name, "preset": cfg.get("preset")})
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="unilegs-export", description=__doc__.split("\n\n")[0])
     ap.add_argument("checkpoint", help="student checkpoint (.pt) written by unilegs-train student")
     ap.add_argument("-o", "--output", help="output .onnx path (default: <checkpoint>_<robot>.onnx)")
     ap.add_argument("--robot", default="go2", help="robot to export for (default: go2)")
+    ap.add_argument("--teacher", action="store_true", help="the checkpoint is a teacher (exported for its own robot)")
     args = ap.parse_args(argv)
     try:
-        report = export_student(args.checkpoint, args.robot, args.output)
-    except (CheckpointError, DescriptionError, ContractError) as e:
+        if args.teacher:
+            report = export_teacher(args.checkpoint, args.output)
+        else:
+            report = export_student(args.checkpoint, args.robot, args.output)
+    except (CheckpointError, DescriptionError, ContractError, FileNotFoundError) as e:
         print(f"unilegs-export: {e}", file=sys.stderr)
         return 2
     print(f"unilegs-export: {report}")

@@ -70,7 +70,7 @@ def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | P
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         program = torch.onnx.export(policy, (example,), dynamo=True, opset_version=OPSET, input_names=["obs"],
-                                    output_names=["actions"], dynamic_shapes={"obs": {0: batch}}, optimize=True,
+                                    output_names=["actions"], dynamic_shapes=({0: batch},), optimize=True,
                                     verbose=False)
     program.save(str(path), external_data=False)
     model = onnx.load(str(path))

@@ -106,6 +106,26 @@ def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat"
     return result
 
 
+def load_teacher_actor(checkpoint: str | Path, robot: str | None = None) -> tuple[RobotDescription, torch.nn.Module,
+                                                                                     dict]:
+    """(description, rsl_rl actor in eval mode, run config) of a teacher checkpoint."""
+    from rsl_rl.utils import resolve_class
+
+    from unilegs.contract import ObservationLayout
+
+    checkpoint = Path(checkpoint)
+    cfg_path = checkpoint.parent / "config.toml"
+    cfg = read_config(cfg_path) if cfg_path.is_file() else load_config("cpu")
+    desc = load_robot(robot or cfg.get("robot"))
+    obs_dim = ObservationLayout(desc.num_joints).size
+    dummy = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
+    cls, kw = resolve_class(cfg["actor"])
+    actor = cls(dummy, {"actor": ["policy"]}, "actor", desc.num_joints, **kw)
+    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    actor.load_state_dict(state["actor_state_dict"])
+    return desc, actor.eval(), cfg
+
+
 def load_teacher(checkpoint: str | Path, robot: str | None = None) -> tuple[RobotDescription, ActFn, dict]:
     """(description, deterministic act_fn, run config) of a teacher checkpoint written by ``unilegs-train``.
 

@@ -119,3 +119,19 @@ def test_pack_keeps_a_small_loadable_teacher(run_dir, tmp_path):
     _, act_packed, _ = load_teacher(packed)
     obs = np.random.default_rng(0).normal(size=(4, 225)).astype(np.float32)
     np.testing.assert_array_equal(act_full(obs), act_packed(obs))
+
+
+def test_teacher_exports_to_onnx_and_the_runtime_loads_it(run_dir, tmp_path):
+    """unilegs-export --teacher: the actor (normaliser in the graph) as a contract ONNX file for its robot."""
+    from unilegs.export.cli import main as export_main
+    from unilegs.runtime.policy import OnnxPolicy
+    from unilegs.training.train import latest_checkpoint
+
+    ckpt = latest_checkpoint(run_dir)
+    out = tmp_path / "teacher_go2.onnx"
+    assert export_main([str(ckpt), "--teacher", "-o", str(out)]) == 0
+    desc, act, _ = load_teacher(ckpt)
+    policy = OnnxPolicy.load(out, desc)
+    obs = np.random.default_rng(1).normal(size=(3, policy.obs_size)).astype(np.float32)
+    for x in obs:
+        np.testing.assert_allclose(policy(x), act(x[None])[0], atol=1e-5)
