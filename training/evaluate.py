@@ -131,21 +131,7 @@ def load_teacher(checkpoint: str | Path, robot: str | None = None) -> tuple[Robo
 
     The actor is rebuilt from the ``config.toml`` saved beside the checkpoint; the act_fn returns the action mean.
     """
-    from rsl_rl.utils import resolve_class
-
-    from unilegs.contract import ObservationLayout
-
-    checkpoint = Path(checkpoint)
-    cfg_path = checkpoint.parent / "config.toml"
-    cfg = read_config(cfg_path) if cfg_path.is_file() else load_config("cpu")
-    desc = load_robot(robot or cfg.get("robot"))
-    obs_dim = ObservationLayout(desc.num_joints).size
-    dummy = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
-    cls, kw = resolve_class(cfg["actor"])
-    actor = cls(dummy, {"actor": ["policy"]}, "actor", desc.num_joints, **kw)
-    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
-    actor.load_state_dict(state["actor_state_dict"])
-    actor.eval()
+    desc, actor, cfg = load_teacher_actor(checkpoint, robot)
 
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
