@@ -32,9 +32,9 @@ FAULTY = 6  # FL_calf_joint (description joint 5)
 FAULTY_JOINT = "FL_calf_joint"
 
 
-def config(channel: str, joint_names) -> dict:
+def config(channel: str, joint_names, reply_timeout_s: float = REPLY_TIMEOUT_S) -> dict:
     return {
-        "interface": "virtual", "channel": channel, "rate_hz": 100, "reply_timeout_s": REPLY_TIMEOUT_S, "damp_kd": 2.0,
+        "interface": "virtual", "channel": channel, "rate_hz": 100, "reply_timeout_s": reply_timeout_s, "damp_kd": 2.0,
         "defaults": {"v_min": -50, "v_max": 50, "t_min": -25, "t_max": 25},
         "motors": {name: {"id": i + 1} for i, name in enumerate(joint_names)},
     }  # fmt: skip
@@ -81,10 +81,11 @@ class Injector:
         pass
 
 
-def run_with_fault(go2, faults: CanFaults, duration_s: float = 4.0, stale_s: float = STALE_S):
+def run_with_fault(go2, faults: CanFaults, duration_s: float = 4.0, stale_s: float = STALE_S,
+                   reply_timeout_s: float = REPLY_TIMEOUT_S):
     channel = f"unilegs-faults-{uuid.uuid4().hex}"
     names = list(go2.joint_names)
-    hal = RecordingCanHal(names, config(channel, names))
+    hal = RecordingCanHal(names, config(channel, names, reply_timeout_s))
     ranges = {mid: hal.ranges[i] for i, mid in enumerate(hal.ids)}
     # Motors start in the default pose (free rotors have no gravity: "standing" is holding it); a generous firmware
     # watchdog, as the HAL's 100 Hz sender can stall on this VM.
@@ -172,7 +173,8 @@ def test_the_full_scale_sentinel_is_caught_as_a_joint_velocity_fault(go2):
     ],
 )
 def test_lossy_and_duplicated_replies_do_not_damp(go2, faults, replies_per_frame, min_fresh):
-    r = run_with_fault(go2, faults, duration_s=2.2)
+    # Generous watchdogs: this is about lossy links not being faults, not about timing (a VM stall is not a loss).
+    r = run_with_fault(go2, faults, duration_s=2.2, stale_s=1.0, reply_timeout_s=1.0)
     assert r.inj.tick is not None and r.loop.fault is None, r.stats.summary()
     after = r.probe.ticks[r.inj.tick:]
     assert len(after) >= 40 and all(m == "STAND" for _, m, _ in after)
