@@ -41,6 +41,8 @@ COMMAND_SCALE = (2.0, 2.0, 0.25)
 TERM_SCALES = {"base_ang_vel": 0.25, "projected_gravity": 1.0, "command": COMMAND_SCALE,
                "joint_pos": 1.0, "joint_vel": 0.05, "prev_action": 1.0}
 HISTORY_ORDER = "oldest_first"
+MAX_TARGET_STEP = 0.35
+"""rad a joint target may move per control tick: the runtime clamps to it, so training must step under it too."""
 
 
 class ContractError(ValueError):

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from unilegs.contract import projected_gravity
+from unilegs.contract import MAX_TARGET_STEP, projected_gravity
 from unilegs.hal.base import RobotState
 from unilegs.robot import RobotDescription
 
@@ -27,8 +27,8 @@ class SafetyConfig:
 
     joint_margin: float = 0.05
     """rad kept clear of each joint's mechanical limit."""
-    max_target_step: float = 0.35
-    """rad a joint target may move in one control tick."""
+    max_target_step: float = MAX_TARGET_STEP
+    """rad a joint target may move in one control tick (the contract's value: training applies the same clamp)."""
     torque_fraction: float = 1.0
     """|kp (q* - q)| is held at or below this fraction of the joint's torque limit."""
     velocity_fraction: float = 1.2

@@ -29,8 +29,10 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
-from unilegs.contract import ActionMapping, ObservationHistory, ObservationLayout, initial_action, observation_frame, \
-    pd_torque, projected_gravity
+from unilegs.contract import (
+    MAX_TARGET_STEP, ActionMapping, ObservationHistory, ObservationLayout, initial_action, observation_frame, pd_torque,
+    projected_gravity,
+)
 from unilegs.mjcf import build_model, home_qpos
 from unilegs.robot import RobotDescription
 from unilegs.training.commands import CommandSampler
@@ -133,6 +135,8 @@ class LocomotionEnv(VecEnv):
         self.kp, self.kd, self.torque_limit = desc.kp, desc.kd, desc.torque_limit
         self.action = np.tile(self.init_action, (N, 1))       # a_{t-1} after a step: the frame's prev_action
         self.action_prev = self.action.copy()                 # a_{t-2}
+        self.max_target_step = float(env_cfg.get("max_target_step", MAX_TARGET_STEP))
+        self.prev_targets = np.tile(self.mapping.to_targets(self.init_action), (N, 1))
         self.tau = np.zeros((N, n))
         self.dq_prev = np.zeros((N, n))
         self.air_time = np.zeros((N, nf))
@@ -151,7 +155,10 @@ class LocomotionEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         a = np.clip(np.asarray(actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else actions,
                                dtype=np.float64), -1.0, 1.0)
-        targets = self.mapping.to_targets(a)
+        # the runtime's per-tick target-step clamp (unilegs.contract.MAX_TARGET_STEP): learn under the deployed limit
+        step = self.max_target_step
+        targets = np.clip(self.mapping.to_targets(a), self.prev_targets - step, self.prev_targets + step)
+        self.prev_targets = targets
         s = self.randomizer.strength
         kp, kd, lim = self.kp * s, self.kd * s, self.torque_limit * s
         for _ in range(self.decimation):
@@ -352,6 +359,7 @@ class LocomotionEnv(VecEnv):
         self.commands.resample(ids)
         self.action[ids] = self.init_action
         self.action_prev[ids] = self.init_action
+        self.prev_targets[ids] = self.mapping.to_targets(self.init_action)
         self.dq_prev[ids] = qvel[:, self._vidx]
         self.air_time[ids] = 0.0
         self.last_contact[ids] = False

@@ -167,3 +167,19 @@ def test_octopod_and_rough_terrain_step():
     for _ in range(5):
         obs, r, d, _ = env.step(torch.zeros(4, 24))
     assert torch.isfinite(obs["critic"]).all() and torch.isfinite(r).all()
+
+
+def test_targets_move_at_most_the_runtime_step_per_tick():
+    """The env applies the runtime's per-tick target clamp, so a teacher learns under the deployed limit."""
+    from unilegs.contract import MAX_TARGET_STEP
+    from unilegs.training.evaluate import eval_config
+
+    desc = load_robot("go2")
+    env = LocomotionEnv(desc, eval_config("flat"), num_envs=2, seed=0)
+    start = env.prev_targets.copy()
+    env.step(torch.ones(2, desc.num_joints))
+    np.testing.assert_allclose(np.abs(env.prev_targets - start).max(), MAX_TARGET_STEP)
+    far = env.mapping.to_targets(np.ones(desc.num_joints))
+    for _ in range(20):
+        env.step(torch.ones(2, desc.num_joints))
+    np.testing.assert_allclose(env.prev_targets[0], far)  # it gets there, a step at a time
