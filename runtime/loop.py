@@ -289,18 +289,15 @@ class ControlLoop:
             self._prev_action = action
             target = self.mapping.to_targets(action)
             kp, kd = self.kp_walk, self.kd_walk
-        before = dict(self.safety.counts)
         target = self.safety.clamp_targets(target, self._prev_target, state.q, kp)
-        self._log_limits(before, now)
+        self._log_limits(now)
         self._prev_target = target
         return JointCommand(q=target, dq=zeros, kp=kp, kd=kd, tau_ff=zeros.copy()), action
 
-    def _log_limits(self, before: dict, now: float) -> None:
+    def _log_limits(self, now: float) -> None:
         """Record every limit that acted this tick (telemetry always; the console at most once a second per limit)."""
-        for name, count in self.safety.counts.items():
-            acted = count - before.get(name, 0)
-            if not acted:
-                continue
+        for name, acted in self.safety.acted.items():
+            count = self.safety.counts[name]
             if self.recorder:
                 self.recorder.event(now, "limit", f"{name}: {acted} joint(s) clamped")
             if now - self._limit_logged.get(name, -1e9) >= 1.0:

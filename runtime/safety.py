@@ -76,6 +76,7 @@ class SafetyFilter:
     def clamp_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
                       ) -> np.ndarray:
         """Apply the three target limits in order of authority (range last: it is the hard wall)."""
+        self.acted: dict[str, int] = {}
         out = q_target
         step = self.config.max_target_step
         stepped = np.clip(out, prev_target - step, prev_target + step)
@@ -94,6 +95,7 @@ class SafetyFilter:
         hit = int(np.count_nonzero(np.abs(after - before) > 1e-9))
         if hit:
             self.counts[name] += hit
+            self.acted[name] = hit
 
     def check_state(self, state: RobotState, check_tilt: bool) -> Fault | None:
         """A fault in this state, or None."""
