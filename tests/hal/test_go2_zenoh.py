@@ -302,7 +302,8 @@ def test_commands_by_name_then_damping_only(robot, hal_factory):
 
 
 def test_watchdog_damps_when_state_stops(robot, hal_factory):
-    hal = hal_factory(robot.opts.port, state_timeout_s=0.1, command_timeout_s=None)
+    # 0.3 s, not 0.1: a VM stall of ~120 ms during enable() tripped the freshness check before the test began
+    hal = hal_factory(robot.opts.port, state_timeout_s=0.3, command_timeout_s=None)
     hal.open()
     hal.enable()
     hal.write(cmd(np.zeros(12), kp=30.0))
