@@ -105,6 +105,8 @@ class HardwareInterface(abc.ABC):
     lifecycle: Lifecycle = Lifecycle.UNCONFIGURED
     last_fault: str | None = None
     """Why the backend damped on its own (its link watchdog, a motor error), for the runtime's fault report."""
+    last_fault_t: float | None = None
+    """When (``time.monotonic()``) it did, so a test or log can tell the backend's detection from the loop's."""
 
     @property
     @abc.abstractmethod

@@ -283,7 +283,7 @@ class CanHal(HardwareInterface):
             self._fault(f"no reply for {self.reply_timeout_s * 1e3:.0f} ms from {new}")
 
     def _fault(self, why: str) -> None:
-        self.last_fault = why
+        self.last_fault, self.last_fault_t = why, time.monotonic()
         with self._lock:
             self._stats["faults"].append(why)
         if self.lifecycle is Lifecycle.ACTIVE:

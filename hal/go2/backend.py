@@ -326,7 +326,7 @@ class Go2Hal(HardwareInterface):
                 self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
 
     def _fault(self, why: str) -> None:
-        self.last_fault = why
+        self.last_fault, self.last_fault_t = why, time.monotonic()
         with self._state_lock:
             self._stats["faults"].append(why)
         self.damp()

@@ -4,7 +4,8 @@ motors (one per Go2 joint) end in DAMP when a motor stops answering properly, an
 Lockstep is not available on a motor bus, so the loop runs in real time with generous limits (the test is about the
 outcome, not this VM's scheduling). The fault goes on after the loop has been standing for a few ticks and hits one
 motor (FL calf, id 6) unless said otherwise. Detection is checked in ticks as in ``test_go2_faults.py``: the DAMP tick
-is at most 2 ticks after the first tick past ``stale_state_s`` from the last fresh sweep.
+is at most 2 ticks after the HAL's own watchdog fired, and that watchdog fired within its reply timeout of the last
+fresh sweep (``assert_hal_watchdog_then_loop``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from unilegs.runtime.safety import SafetyConfig
 
 STALE_S = 0.3
 REPLY_TIMEOUT_S = 0.2  # the HAL's own per-motor watchdog, shorter than the loop's: it fires first
+HAL_SCHED_SLACK_S = 0.05  # see assert_hal_watchdog_then_loop
 FAULTY = 6  # FL_calf_joint (description joint 5)
 FAULTY_JOINT = "FL_calf_joint"
 
@@ -123,12 +125,22 @@ def assert_safe_damp(r, kind: str) -> int:
     return k
 
 
-def assert_stale_within_two_ticks(r, k: int, limit_s: float = STALE_S) -> None:
+def assert_hal_watchdog_then_loop(r, k: int) -> None:
+    """The HAL's watchdog fired within its reply timeout, and the loop was in DAMP within 2 ticks of it.
+
+    Two bounds, because two threads act: the HAL's 100 Hz sender thread detects the silent motor (reply timeout + one
+    send period to send the unanswered frame + one to check it, plus ``HAL_SCHED_SLACK_S`` for this VM, whose threads
+    are measured to wake up to 42 ms late at p99; the bound stays below the loop's own 0.3 s stale limit, and the
+    fault kind already proves the HAL fired first), then the loop's damping follows within 2 control periods.
+    """
     ticks = r.probe.ticks
     fresh = [i for i in range(1, k) if ticks[i][2] != ticks[i - 1][2]]
     assert fresh and ticks[fresh[-1]][0] > ticks[r.inj.tick][0] - 0.5 * STALE_S, "stale before the fault"
-    t_detectable = ticks[fresh[-1]][0] + limit_s
-    k_first = next(i for i, tk in enumerate(ticks) if tk[0] > t_detectable)
+    t_fault = r.hal.last_fault_t
+    assert t_fault is not None and t_fault > ticks[fresh[-1]][0], (t_fault, ticks[fresh[-1]][0])
+    hal_period = 1.0 / 100
+    assert t_fault - ticks[fresh[-1]][0] <= REPLY_TIMEOUT_S + 2 * hal_period + HAL_SCHED_SLACK_S
+    k_first = next(i for i, tk in enumerate(ticks) if tk[0] > t_fault)
     assert 0 <= k - k_first <= 2, (k, k_first)
 
 
@@ -145,7 +157,7 @@ def test_a_motor_that_stops_answering_ends_in_damp(go2, faults):
     r = run_with_fault(go2, faults)
     # The HAL's own watchdog (reply timeout 0.2 s < the loop's 0.3 s) damps first; the loop follows it at once.
     k = assert_safe_damp(r, "hal_damped")
-    assert_stale_within_two_ticks(r, k, REPLY_TIMEOUT_S)
+    assert_hal_watchdog_then_loop(r, k)
     # ... and it named the motor.
     assert FAULTY_JOINT in r.hal_stats["stale"] and any(FAULTY_JOINT in f for f in r.hal_stats["faults"])
     frozen = r.emu.motors[FAULTY]
