@@ -18,37 +18,7 @@ import torch
 
 from unilegs.contract import ContractError
 from unilegs.robot import DescriptionError, load_robot
-
-STUDENT_FORMAT = "unilegs-student"
-
-
-class CheckpointError(ValueError):
-    """The checkpoint is missing, unreadable, or not a student checkpoint."""
-
-
-def load_student(path: str | Path) -> tuple[torch.nn.Module, dict]:
-    """Rebuild the student network from a checkpoint; returns (model in eval mode, checkpoint dict)."""
-    from unilegs.training.students import make_student
-
-    path = Path(path)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint not found: {path}")
-    try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # torch raises several types for truncated or foreign files
-        raise CheckpointError(f"{path}: not a readable torch checkpoint ({type(e).__name__}: {e})") from e
-    if not isinstance(ckpt, dict) or ckpt.get("format") != STUDENT_FORMAT:
-        hint = ""
-        if isinstance(ckpt, dict) and ("actor_state_dict" in ckpt or "model_state_dict" in ckpt):
-            hint = " (it looks like an rsl_rl teacher checkpoint: export teachers with unilegs-export --teacher)"
-        raise CheckpointError(f"{path}: not a UniLegs student checkpoint{hint}")
-    try:
-        model = make_student(ckpt["student"], **ckpt.get("hparams", {}))
-        model.load_state_dict(ckpt["state_dict"])
-    except (KeyError, RuntimeError, ValueError, TypeError) as e:
-        raise CheckpointError(f"{path}: student checkpoint does not rebuild: {e}") from e
-    return model.eval(), ckpt
-
+from unilegs.training.students import CheckpointError, load_student
 
 def export_student(checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None):
     """Export one robot's policy from a student checkpoint; returns the ``ExportReport``."""

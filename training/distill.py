@@ -30,23 +30,29 @@ from torch import nn
 
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.students import (
-    RobotPolicy, base_descriptor, joint_descriptor, make_student, parameter_count, split_observation,
+    STUDENT_FORMAT, RobotPolicy, base_descriptor, joint_descriptor, make_student, parameter_count, split_observation,
 )
 
 TRAIN_ROBOTS = ("a1", "aliengo", "anymal", "hexapod", "octopod")
 TEST_ROBOT = "go2"
-STUDENT_FORMAT = "unilegs-student"
 
 PRESETS = {
-    # paper: 1M pairs per robot, 500 epochs at batch 2048
+    # paper: 1M pairs per robot, 500 epochs at batch 2048, the paper's students (2.95M / 3.06M parameters)
     "paper": {"pairs": 1_000_000, "epochs": 500, "batch_size": 2048, "lr": 3e-4, "patience": 30,
-              "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000},
-    # cpu: what fits a 2-core machine in minutes per robot
-    "cpu": {"pairs": 60_000, "epochs": 40, "batch_size": 1024, "lr": 5e-4, "patience": 6,
-            "collect_envs": 128, "dagger_rounds": 2, "dagger_pairs": 20_000},
+              "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000,
+              "students": {"transformer": {}, "mlp": {}}},
+    # cpu: what fits a 2-core machine in minutes. The paper's Transformer trains at ~230 samples/s on one core here
+    # (benchmarks/bench_students.py), so 200k pairs x 12 epochs would take hours; the cpu students keep the paper's
+    # shapes at a quarter of the width and stay at parameter parity (449,281 vs 449,144).
+    "cpu": {"pairs": 40_000, "epochs": 12, "batch_size": 1024, "lr": 1e-3, "patience": 4,
+            "collect_envs": 128, "dagger_rounds": 1, "dagger_pairs": 20_000,
+            "students": {"transformer": {"d_model": 128, "heads": 4, "layers": 2, "ff": 512},
+                         "mlp": {"hidden": (240, 320, 320, 160)}}},
     # tiny: tests
     "tiny": {"pairs": 256, "epochs": 2, "batch_size": 64, "lr": 1e-3, "patience": 2,
-             "collect_envs": 8, "dagger_rounds": 1, "dagger_pairs": 128},
+             "collect_envs": 8, "dagger_rounds": 1, "dagger_pairs": 128,
+             "students": {"transformer": {"d_model": 32, "heads": 2, "layers": 1, "ff": 64},
+                          "mlp": {"hidden": (64, 64)}}},
 }
 
 
@@ -144,15 +150,18 @@ class DistillResult:
 
 def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 40, batch_size: int = 1024,
             lr: float = 5e-4, patience: int = 6, val_frac: float = 0.1, seed: int = 0, model: nn.Module | None = None,
-            log=print) -> DistillResult:
-    """Train (or fine-tune ``model``) on all robots' pairs; returns the best-validation model."""
+            hparams: dict | None = None, log=print) -> DistillResult:
+    """Train (or fine-tune ``model``) on all robots' pairs; returns the best-validation model.
+
+    A new student is ``make_student(kind, **hparams)`` (the paper's sizes when ``hparams`` is empty).
+    """
     if any(d.robot == TEST_ROBOT for d in datasets):
         raise ValueError(f"{TEST_ROBOT} is the held-out test robot: it never enters distillation")
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     splits = [_split(d, val_frac, rng) for d in datasets]
     train, val = [s[0] for s in splits], [s[1] for s in splits]
-    model = model if model is not None else make_student(kind)
+    model = model if model is not None else make_student(kind, **(hparams or {}))
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     per_robot = max(1, batch_size // len(train))
     steps_per_epoch = max(1, max(len(s.obs) for s in train) // per_robot)

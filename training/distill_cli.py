@@ -2,6 +2,7 @@
 
     unilegs-train collect [--teachers models/teachers] [--preset cpu|paper] [--out runs/distill/data]
     unilegs-train student --kind transformer|mlp [--data runs/distill/data] [--preset cpu] [--dagger] [--out F.pt]
+    unilegs-train student --kind transformer --init runs/distill/transformer.pt --dagger   # DAgger on a student
     unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt [--teachers models/teachers]
                          [--episodes 2] [--out runs/distill/table3]
 
@@ -13,6 +14,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +22,7 @@ import numpy as np
 from unilegs.training.distill import (
     PRESETS, TEST_ROBOT, TRAIN_ROBOTS, RobotData, dagger, distill, format_table, normalized_rewards, save_student,
 )
+from unilegs.training.students import CheckpointError, load_student
 
 
 def add_parsers(sub) -> None:
@@ -34,6 +37,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
     s.add_argument("--epochs", type=int, help="default: the preset's")
     s.add_argument("--dagger", action="store_true", help="refine with DAgger rounds (needs --teachers)")
+    s.add_argument("--init", help="start from this student checkpoint; with --dagger, refine it by DAgger only "
+                                  "(no new offline training)")
     _teacher_args(s)
     s.add_argument("--out", help="checkpoint path (default runs/distill/<kind>.pt)")
     s.add_argument("--seed", type=int, default=0)
@@ -89,20 +94,35 @@ def student_main(args) -> int:
         return 2
     p = PRESETS[args.preset]
     epochs = args.epochs or p["epochs"]
-    print(f"unilegs-train student: {args.kind} on {[d.robot for d in datasets]}, "
-          f"{sum(len(d.obs) for d in datasets)} pairs, {epochs} epochs")
-    res = distill(datasets, kind=args.kind, epochs=epochs, batch_size=p["batch_size"], lr=p["lr"],
-                  patience=p["patience"], seed=args.seed)
-    model = res.model
+    print(f"unilegs-train student: {args.kind} {p['students'][args.kind] or '(paper size)'} on "
+          f"{[d.robot for d in datasets]}, {sum(len(d.obs) for d in datasets)} pairs, {epochs} epochs")
+    model, history, best_val, seconds = None, [], float("nan"), 0.0
+    if args.init:
+        try:
+            model, meta = load_student(args.init)
+        except CheckpointError as e:
+            print(f"unilegs-train student: {e}", file=sys.stderr)
+            return 2
+        if model.kind != args.kind:
+            print(f"unilegs-train student: --init {args.init} is a {model.kind} student, not {args.kind}",
+                  file=sys.stderr)
+            return 2
+        history, best_val = meta.get("history", []), meta.get("best_val_mse", best_val)
+    if not (args.init and args.dagger):
+        res = distill(datasets, kind=args.kind, epochs=epochs, batch_size=p["batch_size"], lr=p["lr"],
+                      patience=p["patience"], seed=args.seed, hparams=p["students"][args.kind], model=model)
+        model, history, best_val, seconds = res.model, history + res.history, res.best_val, res.seconds
     if args.dagger:
         teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
+        t0 = time.perf_counter()
         model, datasets = dagger(model, datasets, teachers, p["dagger_rounds"], p["dagger_pairs"], p["collect_envs"],
                                  max(2, epochs // 4), p["batch_size"], p["lr"] * 0.5, args.seed)
+        seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
     out.parent.mkdir(parents=True, exist_ok=True)
     save_student(model, out, [d.robot for d in datasets],
-                 {"best_val_mse": res.best_val, "history": res.history, "dagger": args.dagger})
-    print(f"unilegs-train student: wrote {out} (best val mse {res.best_val:.5f}, {res.seconds:.0f} s)")
+                 {"best_val_mse": best_val, "history": history, "dagger": args.dagger, "init": args.init})
+    print(f"unilegs-train student: wrote {out} (best offline val mse {best_val:.5f}, {seconds:.0f} s)")
     return 0
 
 
@@ -117,8 +137,6 @@ def eval_parser(sub) -> None:
 
 
 def eval_student_main(args) -> int:
-    from unilegs.export.cli import CheckpointError, load_student
-
     students = {}
     try:
         for path in args.students:

@@ -18,6 +18,7 @@ meaningful input.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -133,6 +134,35 @@ def make_student(kind: str, **hparams) -> nn.Module:
     if kind not in STUDENTS:
         raise ValueError(f"unknown student kind {kind!r}; choose from {sorted(STUDENTS)}")
     return STUDENTS[kind](**hparams)
+
+
+STUDENT_FORMAT = "unilegs-student"
+
+
+class CheckpointError(ValueError):
+    """The checkpoint is missing, unreadable, or not a student checkpoint."""
+
+
+def load_student(path: str | Path) -> tuple[nn.Module, dict]:
+    """Rebuild the student network from a checkpoint; returns (model in eval mode, checkpoint dict)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    try:
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # torch raises several types for truncated or foreign files
+        raise CheckpointError(f"{path}: not a readable torch checkpoint ({type(e).__name__}: {e})") from e
+    if not isinstance(ckpt, dict) or ckpt.get("format") != STUDENT_FORMAT:
+        hint = ""
+        if isinstance(ckpt, dict) and ("actor_state_dict" in ckpt or "model_state_dict" in ckpt):
+            hint = " (it looks like an rsl_rl teacher checkpoint: export teachers with unilegs-export --teacher)"
+        raise CheckpointError(f"{path}: not a UniLegs student checkpoint{hint}")
+    try:
+        model = make_student(ckpt["student"], **ckpt.get("hparams", {}))
+        model.load_state_dict(ckpt["state_dict"])
+    except (KeyError, RuntimeError, ValueError, TypeError) as e:
+        raise CheckpointError(f"{path}: student checkpoint does not rebuild: {e}") from e
+    return model.eval(), ckpt
 
 
 def parameter_count(model: nn.Module) -> int:

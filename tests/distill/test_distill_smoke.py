@@ -7,11 +7,12 @@ import pytest
 import torch
 
 from unilegs.contract import initial_action
-from unilegs.export.cli import CheckpointError, export_student, load_student
+from unilegs.export.cli import export_student
 from unilegs.robot import load_robot
 from unilegs.runtime.policy import OnnxPolicy
 from unilegs.training.distill import PRESETS, RobotData, distill, rollout_pairs, save_student, student_act_fn
 from unilegs.training.evaluate import eval_config
+from unilegs.training.students import CheckpointError, load_student
 
 
 def hold_teacher(desc):
@@ -106,6 +107,17 @@ def test_student_cli_on_tiny_data(tmp_path, tiny_data, capsys):
     assert rc == 0 and out.is_file()
     _, meta = load_student(out)
     assert meta["train_robots"] == ["a1", "hexapod"] and meta["history"]
+    assert meta["hparams"] == {"hidden": [64, 64]}  # the preset's student size, not the paper's
+    # --init continues from a checkpoint (history carried on), and refuses a student of the other kind
+    more = tmp_path / "mlp_more.pt"
+    assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--init", str(out),
+                       "--out", str(more)]) == 0
+    _, meta2 = load_student(more)
+    assert len(meta2["history"]) > len(meta["history"]) and meta2["init"] == str(out)
+    capsys.readouterr()
+    assert train_main(["student", "--kind", "transformer", "--data", str(tmp_path), "--preset", "tiny",
+                       "--init", str(out)]) == 2
+    assert "is a mlp student" in capsys.readouterr().err
 
 
 def test_student_cli_without_data_is_a_clear_error(tmp_path, capsys):
