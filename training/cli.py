@@ -50,7 +50,11 @@ def train_main(argv: list[str] | None = None) -> int:
         from unilegs.training.train import train
 
         over = {"env": {"num_envs": args.envs}} if args.envs else None
-        run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over)
+        try:
+            run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over)
+        except (FileExistsError, FileNotFoundError, ValueError) as e:
+            print(f"unilegs-train: {e}", file=sys.stderr)
+            return 2
         print(f"unilegs-train: done; checkpoints and logs in {run}")
         return 0
     if args.cmd == "pack":
@@ -93,7 +97,11 @@ def eval_main(argv: list[str] | None = None) -> int:
         return eval_student_main(args)
     from unilegs.training.evaluate import evaluate_policy, format_result, load_teacher
 
-    desc, act, cfg = load_teacher(args.checkpoint, args.robot)
+    try:
+        desc, act, cfg = load_teacher(args.checkpoint, args.robot)
+    except (FileNotFoundError, KeyError, RuntimeError) as e:
+        print(f"unilegs-eval: {e}", file=sys.stderr)
+        return 2
     if cfg.get("robot") not in (None, args.robot):
         print(f"unilegs-eval: checkpoint was trained for {cfg['robot']!r}, not {args.robot!r}", file=sys.stderr)
         return 2

@@ -114,6 +114,8 @@ def load_teacher_actor(checkpoint: str | Path, robot: str | None = None) -> tupl
     from unilegs.contract import ObservationLayout
 
     checkpoint = Path(checkpoint)
+    if not checkpoint.is_file():
+        raise FileNotFoundError(f"teacher checkpoint not found: {checkpoint}")
     cfg_path = checkpoint.parent / "config.toml"
     cfg = read_config(cfg_path) if cfg_path.is_file() else load_config("cpu")
     desc = load_robot(robot or cfg.get("robot"))
@@ -122,6 +124,9 @@ def load_teacher_actor(checkpoint: str | Path, robot: str | None = None) -> tupl
     cls, kw = resolve_class(cfg["actor"])
     actor = cls(dummy, {"actor": ["policy"]}, "actor", desc.num_joints, **kw)
     state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    if not isinstance(state, dict) or "actor_state_dict" not in state:
+        raise KeyError(f"{checkpoint} is not a teacher checkpoint (no actor_state_dict; a student? use "
+                       "unilegs-eval student)")
     actor.load_state_dict(state["actor_state_dict"])
     return desc, actor.eval(), cfg
 

@@ -89,6 +89,10 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
         cfg = read_config(run_dir / "config.toml")
         seed = int(cfg.get("seed", seed)) + 1  # a resumed run must not replay the same random stream
     else:
+        old = latest_checkpoint(run_dir)
+        if old is not None:  # a new run would interleave its model_N.pt with the old run's, and pack the wrong one
+            raise FileExistsError(f"{run_dir} already holds checkpoints of an earlier run (newest {old.name}); pass "
+                                  "--resume to continue it, or --out a new directory")
         over = dict(overrides or {})
         if terrain:
             over.setdefault("terrain", {})["kind"] = terrain

@@ -20,7 +20,7 @@ from unilegs.training.stance import standing_action, standing_height
 def test_presets_resolve_and_round_trip():
     cpu, paper = load_config("cpu"), load_config("paper")
     assert cpu["env"]["num_envs"] == 256 and cpu["actor"]["hidden_dims"] == [256, 128, 64]
-    assert cpu["actor"]["distribution_cfg"]["init_std"] == 0.5
+    assert cpu["actor"]["distribution_cfg"]["init_std"] == 0.25 and cpu["algorithm"]["entropy_coef"] == 0.005
     assert paper["actor"]["hidden_dims"] == [1024, 768, 512, 256, 128] == paper["critic"]["hidden_dims"]
     assert paper["actor"]["class_name"] == "unilegs.training.models:LayerNormMLPModel"
     assert paper["env"]["num_envs"] == 4096 and paper["randomization"]["obs_noise"]["enabled"]
@@ -67,6 +67,13 @@ def test_ppo_smoke_writes_checkpoints_and_config(run_dir):
     assert ck["iter"] == 1 and "actor_state_dict" in ck and "critic_state_dict" in ck
 
 
+def test_a_new_run_into_a_used_directory_is_refused(run_dir, capsys):
+    before = sorted(p.name for p in run_dir.iterdir())
+    assert train_main(["teacher", "--robot", "go2", "--iterations", "1", "--out", str(run_dir), "--envs", "16"]) == 2
+    assert "already holds checkpoints" in capsys.readouterr().err
+    assert sorted(p.name for p in run_dir.iterdir()) == before  # nothing written, nothing lost
+
+
 def test_resume_continues_from_the_newest_checkpoint(run_dir):
     assert train_main(["teacher", "--robot", "go2", "--iterations", "1", "--out", str(run_dir), "--resume"]) == 0
     assert (run_dir / "model_2.pt").is_file()
@@ -97,11 +104,17 @@ def test_eval_cli(run_dir, capsys, monkeypatch):
     for key in ("mean episode return", "lin-vel error", "yaw-rate error", "lin-vel tracking", "fall rate"):
         assert key in out
     assert eval_main(["teacher", "--robot", "a1", "--checkpoint", str(run_dir / "model_1.pt")]) == 2  # wrong robot
+    capsys.readouterr()
+    assert eval_main(["teacher", "--robot", "go2", "--checkpoint", str(run_dir / "model_99.pt")]) == 2
+    assert "teacher checkpoint not found" in capsys.readouterr().err
 
 
 def test_plot(run_dir, tmp_path):
     out = tmp_path / "curves.png"
-    assert train_main(["plot", "--runs", str(run_dir), "--out", str(out), "--smooth", "1"]) == 0
+    # metrics/* are logged every iteration; Train/mean_reward (the default) only once an episode has ended, which a
+    # 3-iteration run of a standing policy may never see
+    assert train_main(["plot", "--runs", str(run_dir), "--out", str(out), "--smooth", "1",
+                       "--tag", "metrics/tracking_ratio"]) == 0
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
     assert (tmp_path / "curves.csv").read_text().startswith("run,iteration,value\ngo2,")
