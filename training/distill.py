@@ -42,10 +42,12 @@ PRESETS = {
               "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000,
               "students": {"transformer": {}, "mlp": {}}},
     # cpu: what fits a 2-core machine in minutes. The paper's Transformer trains at ~230 samples/s on one core here
-    # (benchmarks/bench_students.py), so 200k pairs x 12 epochs would take hours; the cpu students keep the paper's
-    # shapes at a quarter of the width and stay at parameter parity (449,281 vs 449,144).
+    # while other jobs run (benchmarks/bench_students.py), so 200k pairs x 12 epochs would take hours. The cpu
+    # Transformer has half the width (d 128, 4 heads of 32) and 2 layers; the MLP keeps the paper's 3:4:4:2 shape;
+    # they stay at parameter parity (449,281 vs 449,144).
+    # 64 envs x 625 steps: 12.5 s per env (two to three commands each), not 128 x 6 s of mostly stand-up transients
     "cpu": {"pairs": 40_000, "epochs": 12, "batch_size": 1024, "lr": 1e-3, "patience": 4,
-            "collect_envs": 128, "dagger_rounds": 1, "dagger_pairs": 20_000,
+            "collect_envs": 64, "dagger_rounds": 1, "dagger_pairs": 20_000,
             "students": {"transformer": {"d_model": 128, "heads": 4, "layers": 2, "ff": 512},
                          "mlp": {"hidden": (240, 320, 320, 160)}}},
     # tiny: tests
