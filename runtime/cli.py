@@ -107,8 +107,9 @@ def main(argv: list[str] | None = None) -> int:
     policy = None
     policy_path = None if args.no_policy else (args.policy or shipped_policy(desc.name))
     if policy_path is None:
-        print("unilegs-run: no trained policy ships for this robot yet and none was given (--policy FILE.onnx); "
-              "running the stand controller only")
+        why = "--no-policy" if args.no_policy else ("no trained policy ships for this robot and none was given "
+                                                     "(--policy FILE.onnx)")
+        print(f"unilegs-run: {why}; running the stand controller only")
     else:
         from unilegs.runtime.policy import OnnxPolicy
 

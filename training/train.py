@@ -60,6 +60,9 @@ def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: in
     torch.manual_seed(seed)
     env = LocomotionEnv(desc, cfg, num_envs=num_envs, seed=seed)
     rcfg = runner_config(cfg)
+    ref = cfg["runner"].get("entropy_reference_joints")
+    if ref:  # the Gaussian's entropy sums over actions: keep the bonus per action, not per robot, constant
+        rcfg["algorithm"]["entropy_coef"] *= float(ref) / desc.num_joints
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints both networks; the config file has them
         runner = OnPolicyRunner(env, rcfg, log_dir=log_dir, device="cpu")
     old = runner.logger

@@ -67,7 +67,8 @@ def test_cli_refuses_mismatched_policy_before_opening_the_hal(exported, monkeypa
 
 def test_cli_stand_only_runs_in_lockstep_and_prints_a_summary(capsys, tmp_path):
     rec = tmp_path / "run.mcap"
-    rc = cli.main(["--hal", "sim", "--robot", "go2", "--lockstep", "--duration", "4", "--record", str(rec)])
+    rc = cli.main(["--hal", "sim", "--robot", "go2", "--no-policy", "--lockstep", "--duration", "4",
+                   "--record", str(rec)])
     out = capsys.readouterr().out
     assert rc == cli.EXIT_OK
     assert "running the stand controller only" in out
