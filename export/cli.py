@@ -14,11 +14,10 @@ import argparse
 import sys
 from pathlib import Path
 
-import torch
-
 from unilegs.contract import ContractError
 from unilegs.robot import DescriptionError, load_robot
 from unilegs.training.students import CheckpointError, load_student
+
 
 def export_student(checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None):
     """Export one robot's policy from a student checkpoint; returns the ``ExportReport``."""
@@ -42,9 +41,7 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None):
     from unilegs.training.evaluate import load_teacher_actor
 
     path = Path(checkpoint)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint not found: {path}")
-    try:
+    try:  # a missing file raises FileNotFoundError from load_teacher_actor, reported by main()
         desc, actor, cfg = load_teacher_actor(path)
     except (KeyError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"{path}: not a teacher checkpoint with a config.toml beside it ({e})") from e

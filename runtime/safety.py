@@ -62,6 +62,8 @@ class SafetyFilter:
     desc: RobotDescription
     config: SafetyConfig = field(default_factory=SafetyConfig)
     counts: Counter = field(default_factory=Counter)
+    acted: dict[str, int] = field(default_factory=dict)
+    """The limits that acted in the last ``clamp_targets`` call, with how many joints each clamped."""
 
     def __post_init__(self) -> None:
         m = self.config.joint_margin
@@ -76,7 +78,7 @@ class SafetyFilter:
     def clamp_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
                       ) -> np.ndarray:
         """Apply the three target limits in order of authority (range last: it is the hard wall)."""
-        self.acted: dict[str, int] = {}
+        self.acted = {}
         out = q_target
         step = self.config.max_target_step
         stepped = np.clip(out, prev_target - step, prev_target + step)
