@@ -30,29 +30,31 @@ from torch import nn
 
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.students import (
-    STUDENT_FORMAT, RobotPolicy, base_descriptor, joint_descriptor, make_student, parameter_count, split_observation,
+    STUDENT_FORMAT, RobotPolicy, augment_descriptors, base_descriptor, joint_descriptor, make_student, parameter_count,
+    split_observation,
 )
 
 TRAIN_ROBOTS = ("a1", "aliengo", "anymal", "hexapod", "octopod")
 TEST_ROBOT = "go2"
 
 PRESETS = {
-    # paper: 1M pairs per robot, 500 epochs at batch 2048, the paper's students (2.95M / 3.06M parameters)
+    # paper: 1M pairs per robot, 500 epochs at batch 2048, the paper's students (2.95M / 3.02M parameters)
+    # descriptor_noise: the strength of ``students.augment_descriptors`` on training batches (0 = off)
     "paper": {"pairs": 1_000_000, "epochs": 500, "batch_size": 2048, "lr": 3e-4, "patience": 30,
-              "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000,
+              "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000, "descriptor_noise": 0.4,
               "students": {"transformer": {}, "mlp": {}}},
     # cpu: what fits a 2-core machine in minutes. The paper's Transformer trains at 185 / 374 samples/s on 1 / 2
     # cores here (benchmarks/bench_students.py), so 200k pairs x 12 epochs would take hours. The cpu
     # Transformer has half the width (d 128, 4 heads of 32) and 2 layers; the MLP keeps the paper's 3:4:4:2 shape;
-    # they stay at parameter parity (449,281 vs 449,144).
+    # they stay near parameter parity (449,025 vs 437,624).
     # 64 envs x 625 steps: 12.5 s per env (two to three commands each), not 128 x 6 s of mostly stand-up transients
     "cpu": {"pairs": 40_000, "epochs": 12, "batch_size": 1024, "lr": 1e-3, "patience": 4,
-            "collect_envs": 64, "dagger_rounds": 1, "dagger_pairs": 20_000,
+            "collect_envs": 64, "dagger_rounds": 1, "dagger_pairs": 20_000, "descriptor_noise": 0.4,
             "students": {"transformer": {"d_model": 128, "heads": 4, "layers": 2, "ff": 512},
                          "mlp": {"hidden": (240, 320, 320, 160)}}},
     # tiny: tests
     "tiny": {"pairs": 256, "epochs": 2, "batch_size": 64, "lr": 1e-3, "patience": 2,
-             "collect_envs": 8, "dagger_rounds": 1, "dagger_pairs": 128,
+             "collect_envs": 8, "dagger_rounds": 1, "dagger_pairs": 128, "descriptor_noise": 0.4,
              "students": {"transformer": {"d_model": 32, "heads": 2, "layers": 1, "ff": 64},
                           "mlp": {"hidden": (64, 64)}}},
 }
@@ -134,11 +136,12 @@ def _split(data: RobotData, val_frac: float, rng: np.random.Generator) -> tuple[
     return part(idx[n_val:]), part(idx[:n_val])
 
 
-def _loss(model: nn.Module, s: _Split, ix: torch.Tensor | slice) -> torch.Tensor:
+def _loss(model: nn.Module, s: _Split, ix: torch.Tensor | slice, descriptor_noise: float = 0.0) -> torch.Tensor:
     obs = s.obs[ix]
     base, joints = split_observation(obs, s.desc.num_joints)
     b = obs.shape[0]
-    pred = model(base, joints, s.base_desc.expand(b, -1), s.joint_desc.expand(b, -1, -1))
+    bd, jd = augment_descriptors(s.base_desc.expand(b, -1), s.joint_desc.expand(b, -1, -1), descriptor_noise)
+    pred = model(base, joints, bd, jd)
     return torch.mean((pred - s.actions[ix]) ** 2)
 
 
@@ -152,10 +155,12 @@ class DistillResult:
 
 def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 40, batch_size: int = 1024,
             lr: float = 5e-4, patience: int = 6, val_frac: float = 0.1, seed: int = 0, model: nn.Module | None = None,
-            hparams: dict | None = None, log=print) -> DistillResult:
+            hparams: dict | None = None, descriptor_noise: float = 0.0, log=print) -> DistillResult:
     """Train (or fine-tune ``model``) on all robots' pairs; returns the best-validation model.
 
     A new student is ``make_student(kind, **hparams)`` (the paper's sizes when ``hparams`` is empty).
+    ``descriptor_noise`` jitters the morphology descriptors of training batches (``augment_descriptors``);
+    validation always uses the exact descriptors.
     """
     if any(d.robot == TEST_ROBOT for d in datasets):
         raise ValueError(f"{TEST_ROBOT} is the held-out test robot: it never enters distillation")
@@ -173,7 +178,8 @@ def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 
         model.train()
         total = 0.0
         for _ in range(steps_per_epoch):
-            loss = sum(_loss(model, s, torch.randint(len(s.obs), (per_robot,))) for s in train) / len(train)
+            loss = sum(_loss(model, s, torch.randint(len(s.obs), (per_robot,)), descriptor_noise)
+                       for s in train) / len(train)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -219,8 +225,8 @@ def student_act_fn(model: nn.Module, desc: RobotDescription):
 
 
 def dagger(model: nn.Module, datasets: list[RobotData], teachers: dict[str, str], rounds: int, pairs: int,
-           num_envs: int, epochs: int, batch_size: int, lr: float, seed: int = 0, log=print
-           ) -> tuple[nn.Module, list[RobotData]]:
+           num_envs: int, epochs: int, batch_size: int, lr: float, seed: int = 0, descriptor_noise: float = 0.0,
+           log=print) -> tuple[nn.Module, list[RobotData]]:
     """Student acts, teachers label, aggregate, retrain; ``rounds`` times."""
     from unilegs.training.evaluate import load_teacher
 
@@ -233,7 +239,7 @@ def dagger(model: nn.Module, datasets: list[RobotData], teachers: dict[str, str]
             data[robot] = data[robot].extend(new)
         log(f"dagger round {r + 1}: {sum(len(d.obs) for d in data.values())} pairs")
         model = distill(list(data.values()), model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed + r,
-                        log=log).model
+                        descriptor_noise=descriptor_noise, log=log).model
     return model, list(data.values())
 
 

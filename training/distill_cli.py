@@ -110,13 +110,15 @@ def student_main(args) -> int:
         history, best_val = meta.get("history", []), meta.get("best_val_mse", best_val)
     if not (args.init and args.dagger):
         res = distill(datasets, kind=args.kind, epochs=epochs, batch_size=p["batch_size"], lr=p["lr"],
-                      patience=p["patience"], seed=args.seed, hparams=p["students"][args.kind], model=model)
+                      patience=p["patience"], seed=args.seed, hparams=p["students"][args.kind], model=model,
+                      descriptor_noise=p["descriptor_noise"])
         model, history, best_val, seconds = res.model, history + res.history, res.best_val, res.seconds
     if args.dagger:
         teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
         t0 = time.perf_counter()
         model, datasets = dagger(model, datasets, teachers, p["dagger_rounds"], p["dagger_pairs"], p["collect_envs"],
-                                 max(2, epochs // 4), p["batch_size"], p["lr"] * 0.5, args.seed)
+                                 max(2, epochs // 4), p["batch_size"], p["lr"] * 0.5, args.seed,
+                                 descriptor_noise=p["descriptor_noise"])
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -13,6 +13,8 @@ commands x episodes), and the metrics are means over envs of per-episode values:
 
 from __future__ import annotations
 
+import math
+
 from collections.abc import Callable
 from pathlib import Path
 
@@ -34,12 +36,15 @@ DEFAULT_COMMANDS: tuple[tuple[float, float, float], ...] = (
 
 
 def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4) -> dict:
-    """A deterministic evaluation config: no randomisation, noise or pushes; fixed commands; fixed terrain level."""
+    """A reproducible evaluation config: no physics randomisation, noise or pushes; fixed commands; fixed terrain
+    level. Episodes differ only in their initial state (joints +-0.05 rad, trunk velocity +-0.1, any heading), drawn
+    from the env's seed, so two policies evaluated with the same seed start from the same states. (With no spread at
+    all, the repeats of a command were identical copies and ``episodes`` added nothing.)"""
     cfg = deep_merge(base or load_config("cpu"), {})
     for item, value in cfg["randomization"].items():
         if isinstance(value, dict) and "enabled" in value:
             value["enabled"] = False
-    cfg["randomization"]["init"] = {"joint_pos": 0.0, "base_vel": 0.0, "yaw": 0.0}
+    cfg["randomization"]["init"] = {"joint_pos": 0.05, "base_vel": 0.1, "yaw": math.pi}
     cfg["randomization"]["resample_on_reset"] = False
     t = cfg["terrain"]
     t["kind"], t["curriculum"], t["spawn_jitter"] = terrain, False, 0.0

@@ -2,9 +2,10 @@
 
 Both read the contract's flat observation of any robot (H frames of [ang_vel, gravity, command, q - q0, dq, a_prev])
 plus a **morphology descriptor derived from the robot description**: per joint its hip position in the trunk frame,
-axis, place in the leg, link length, joint and action ranges, default angle, torque and velocity limits, gains; per
-robot its trunk size, mass, leg count and standing height. Never a robot ID, so an unseen robot (Go2) still gets a
-meaningful input.
+axis, place in the leg, link length, joint and action ranges, default angle, gains; per robot its trunk size, mass,
+leg count and standing height. Never a robot ID, so an unseen robot (Go2) still gets a meaningful input. Torque and
+velocity limits are left out on purpose: with five training robots they worked as a robot ID (see
+``augment_descriptors``).
 
 * ``TransformerStudent``: one token per joint (its 3·H proprioceptive history + its descriptor) and one base token
   (the 9·H base history + the trunk descriptor), embedding 256, 8 heads of 32, 3 encoder layers, a per-joint action
@@ -28,7 +29,7 @@ from unilegs.contract import HISTORY_LENGTH
 from unilegs.robot import RobotDescription
 
 MAX_JOINTS = 24
-JOINT_DESC_SIZE = 19
+JOINT_DESC_SIZE = 17
 BASE_DESC_SIZE = 6
 JOINT_OBS_SIZE = 3 * HISTORY_LENGTH
 BASE_OBS_SIZE = 9 * HISTORY_LENGTH
@@ -46,7 +47,7 @@ def joint_descriptor(desc: RobotDescription) -> np.ndarray:
             rows.append(np.concatenate([
                 np.asarray(leg.origin) / 0.3, np.asarray(j.axis), place, [links[k] / 0.3],
                 np.clip([j.lower, j.upper], -math.pi, math.pi) / math.pi, [center, half], [j.default],
-                [j.torque_limit / 50.0, j.velocity_limit / 30.0, desc.kp / 50.0, desc.kd],
+                [desc.kp / 50.0, desc.kd],
             ]))
     out = np.asarray(rows, dtype=np.float32)
     assert out.shape[1] == JOINT_DESC_SIZE
@@ -57,6 +58,39 @@ def base_descriptor(desc: RobotDescription) -> np.ndarray:
     """(BASE_DESC_SIZE,) trunk size, mass, leg count and standing height."""
     return np.concatenate([np.asarray(desc.trunk_size) / 0.5, [desc.total_mass / 30.0, desc.num_legs / 8.0,
                                                                desc.base_height / 0.4]]).astype(np.float32)
+
+
+# ---- descriptor augmentation (training only) ------------------------------------------------------------------------
+# Five training robots are five points in descriptor space, so a student can key on any column that happens to tell
+# them apart. Measured: the Transformer read the torque/velocity limits as a robot ID (Go2's hip and thigh carry the
+# hexapod's 23.7 Nm / 30 rad/s): on Go2 it fell in 6 of 8 episodes, and walked (0 falls) with only those two columns
+# replaced by A1's. Jittering the descriptor during distillation spreads each robot over a neighbourhood, so the
+# student must respond smoothly to it, and an unseen robot lands inside what it has seen. The jitter alone (x0.67-1.49)
+# did not stop the limits working as an ID (Go2 still fell in 3 of 8 episodes, none with A1's limits), so the limits
+# are not in the descriptor at all: they bound the motors, they do not shape the gait.
+JOINT_SCALE_COLUMNS = [9, 15, 16]                # link length, kp, kd: log-uniform factor
+JOINT_OFFSET_COLUMNS = [0, 1, 10, 11, 12, 13, 14]  # hip x / y, joint range, action center / half range, default
+BASE_SCALE_COLUMNS = [0, 1, 2, 3, 5]             # trunk size, mass, standing height (leg count stays exact)
+
+
+def augment_descriptors(base_desc: torch.Tensor, joint_desc: torch.Tensor, strength: float,
+                        generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per-sample jitter of (B, 6) / (B, J, 17) descriptors: magnitudes times exp(U(-s, s)), positions and angles
+    plus N(0, (s/10)^2) in their unit-scaled form (s = 0.4: x0.67..1.49, ~1.2 cm, ~0.1 rad). One-hot columns
+    (axis, place in the leg) and the leg count are left exact. ``strength`` 0 returns the inputs."""
+    if strength <= 0:
+        return base_desc, joint_desc
+    b, j, _ = joint_desc.shape
+
+    def uniform(*shape):
+        return (torch.rand(*shape, generator=generator) * 2 - 1) * strength
+
+    jd = joint_desc.clone()
+    jd[:, :, JOINT_SCALE_COLUMNS] *= torch.exp(uniform(b, j, len(JOINT_SCALE_COLUMNS)))
+    jd[:, :, JOINT_OFFSET_COLUMNS] += torch.randn(b, j, len(JOINT_OFFSET_COLUMNS), generator=generator) * strength / 10
+    bd = base_desc.clone()
+    bd[:, BASE_SCALE_COLUMNS] *= torch.exp(uniform(b, len(BASE_SCALE_COLUMNS)))
+    return bd, jd
 
 
 # ---- observation -> tokens (pure tensor ops: exportable) ----------------------------------------------------------

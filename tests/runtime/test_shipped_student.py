@@ -47,6 +47,6 @@ def test_shipped_student_walks_go2_zero_shot(go2_policy, cmd):
     if cmd[0] > 0:
         assert dist > 0.5 * cmd[0] * WALK_S, moved  # at least half the commanded distance
     else:
-        # a zero command does not walk off; zero-shot, the shipped student still drifts (measured 1.28 m in 8 s,
-        # 0.16 m/s, where the 0.5 m/s command walks 5.7 m): the bound is what it does now, not where it should be
-        assert dist < 2.0, moved
+        # a zero command does not walk off; zero-shot, the shipped Transformer-DAgger student still drifts a little
+        # (measured 0.58 m in 8 s, where the 0.5 m/s command walks 4.99 m; the MLP-DAgger shipped before drifted 1.28 m)
+        assert dist < 1.0, moved
