@@ -122,6 +122,7 @@ def controller(mode: str, port: int, ready, done, result_q, cmd_rate_hz: float =
     opts = ZenohOptions(port=port)
     clock = time.perf_counter_ns
     spent: list[int] = []  # ns from callback entry to put() returned: the controller-side cost
+    segments: list[tuple[int, int, int]] = []  # hal mode: (_on_state, read, write) ns
     if mode == "hal":
         n = 12
         kp, kd, z = np.full(n, 20.0), np.full(n, 0.5), np.zeros(n)
@@ -133,9 +134,13 @@ def controller(mode: str, port: int, ready, done, result_q, cmd_rate_hz: float =
                 t0 = clock()
                 super()._on_state(sample)
                 if self.lifecycle.value == "active":
+                    t1 = clock()
                     s = self.read()
+                    t2 = clock()
                     self.write(JointCommand(q=s.q, dq=z, kp=kp, kd=kd, tau_ff=z))
-                    spent.append(clock() - t0)
+                    t3 = clock()
+                    spent.append(t3 - t0)
+                    segments.append((t1 - t0, t2 - t1, t3 - t2))
 
         hal = LoopHal(GO2_MOTOR_NAMES, opts, cmd_rate_hz=cmd_rate_hz, command_timeout_s=None, state_timeout_s=1.0)
         hal.open()
@@ -143,6 +148,10 @@ def controller(mode: str, port: int, ready, done, result_q, cmd_rate_hz: float =
         ready.set()
         done.wait()
         hal.close()
+        seg = np.asarray(segments[-2000:], dtype=np.float64) / 1e3
+        print("  hal callback segments (µs, p50 / p99): " + ", ".join(
+            f"{name} {np.percentile(seg[:, i], 50):.1f} / {np.percentile(seg[:, i], 99):.1f}"
+            for i, name in enumerate(("_on_state (decode)", "read", "write (encode + put)"))), flush=True)
         result_q.put(spent)
         return
     session = open_session(opts)

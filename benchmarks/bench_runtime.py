@@ -7,13 +7,15 @@ For two policies exported to ONNX exactly as ``unilegs-export`` does (random wei
 a small MLP ([256, 128, 64], a teacher-sized actor) and the paper-size Transformer student (d = 256, 8 heads,
 3 layers, one token per joint). The loop runs the full WALK path (observation assembly, history, inference, action
 mapping, safety limits, HAL write) against the MuJoCo sim HAL in real time, with its physics thread at 200 Hz in the
-same process. Tilt / joint-velocity / overrun faults are disabled here because a random policy makes the simulated robot
+same process; then the same policies in lockstep (no physics thread), where compute is the runtime's own work.
+Tilt / joint-velocity / overrun faults are disabled here because a random policy makes the simulated robot
 flail: the benchmark counts missed deadlines instead of stopping at the first one.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 from pathlib import Path
 
@@ -46,18 +48,34 @@ def make_policies(desc, folder: Path) -> dict[str, Path]:
     return out
 
 
-def run_loop(desc, policy_path: Path, seconds: float, rate: float) -> ControlLoop:
+def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True) -> ControlLoop:
+    """``realtime=False``: lockstep sim, so physics runs between ticks on the loop's own thread (simulated time):
+    the compute column is then the runtime's own work with nothing else running in the process."""
     policy = OnnxPolicy.load(policy_path, desc)
     safety = SafetyConfig(max_tilt_deg=180.0, velocity_fraction=1e9, overrun_s=float("inf"), stale_state_s=1.0)
     cfg = LoopConfig(rate_hz=rate, duration_s=seconds, passive_s=0.0, stand_s=0.2, walk_after_s=0.0, safety=safety)
-    hal = SimHal(desc, realtime=True)
+    hal = SimHal(desc, realtime=realtime)
     hal.open()
     try:
-        loop = ControlLoop(hal, desc, policy, FixedCommand((0.5, 0.0, 0.0)), None, cfg, log=lambda *_: None)
+        loop = ControlLoop(hal, desc, policy, FixedCommand((0.5, 0.0, 0.0)), hal.clock, cfg, log=lambda *_: None)
         loop.run()
     finally:
         hal.close()
     return loop
+
+
+def steal_ms() -> float | None:
+    """CPU time the hypervisor gave to others while this VM wanted it (all vCPUs, /proc/stat), in ms; None off Linux.
+
+    A vCPU taken away for 50 ms wakes every thread on it 50 ms late, whatever the loop does: on this project's 2-core
+    VM even a thread spinning on the clock saw 98 ms gaps while steal grew by 70 ms in 10 s.
+    """
+    try:
+        with open("/proc/stat") as f:
+            fields = f.readline().split()
+        return int(fields[8]) * 1000.0 / os.sysconf("SC_CLK_TCK")
+    except (OSError, IndexError, ValueError):
+        return None
 
 
 def bare_loop(seconds: float, rate: float) -> list[float]:
@@ -73,12 +91,18 @@ def bare_loop(seconds: float, rate: float) -> list[float]:
     return late
 
 
-def row(name: str, loop: ControlLoop, skip: int) -> str:
+def _steal_cell(before: float | None) -> str:
+    after = steal_ms()
+    return "n/a" if before is None or after is None else f"{after - before:.0f}"
+
+
+def row(name: str, loop: ControlLoop, skip: int, steal: str) -> str:
     st = loop.stats
     c = np.asarray(st.compute[skip:]) * 1e3
     j = np.asarray(st.late[skip:]) * 1e3
     return (f"| {name} | {1 / loop.period:.0f} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 99):.3f} | "
-            f"{c.max():.3f} | {np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {st.missed} |")
+            f"{c.max():.3f} | {np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {st.missed} "
+            f"| {steal} |")
 
 
 def main() -> None:
@@ -96,14 +120,24 @@ def main() -> None:
             policies = {k: v for k, v in policies.items() if k.startswith(args.only)}
         print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time (ms)\n")
         print("| policy | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 | jitter max "
-              "| missed |")
-        print("|---|---|---|---|---|---|---|---|---|---|")
+              "| missed | VM steal (ms) |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        s0 = steal_ms()
         j = np.asarray(bare_loop(min(args.seconds, 30.0), 50.0)) * 1e3
         print(f"| (empty loop, no sim: machine noise floor) | 50 | {len(j)} | - | - | - | {np.percentile(j, 50):.3f} | "
-              f"{np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} |", flush=True)
+              f"{np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} | {_steal_cell(s0)} |", flush=True)
         for name, path in policies.items():
+            s0 = steal_ms()
             loop = run_loop(desc, path, args.seconds, 50.0)
-            print(row(name, loop, skip=int(0.3 * 50)), flush=True)
+            print(row(name, loop, skip=int(0.3 * 50), steal=_steal_cell(s0)), flush=True)
+        print("\ncompute only: lockstep sim (physics between ticks on the same thread, no physics thread competing for "
+              "the GIL and the cores), same policies, same number of ticks (ms)\n")
+        print("| policy | ticks | compute p50 | compute p90 | compute p99 | compute max |")
+        print("|---|---|---|---|---|---|")
+        for name, path in policies.items():
+            c = np.asarray(run_loop(desc, path, args.seconds, 50.0, realtime=False).stats.compute[15:]) * 1e3
+            print(f"| {name} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 90):.3f} | "
+                  f"{np.percentile(c, 99):.3f} | {c.max():.3f} |", flush=True)
         if args.sweep_seconds > 0:
             print(f"\nrate sweep, {args.sweep_seconds:.0f} s per rate: highest rate with no missed deadline")
             for name, path in policies.items():

@@ -43,8 +43,8 @@ PRESETS = {
     "paper": {"pairs": 1_000_000, "epochs": 500, "batch_size": 2048, "lr": 3e-4, "patience": 30,
               "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000, "descriptor_noise": 0.4,
               "students": {"transformer": {}, "mlp": {}}},
-    # cpu: what fits a 2-core machine in minutes. The paper's Transformer trains at 185 / 374 samples/s on 1 / 2
-    # cores here (benchmarks/bench_students.py), so 200k pairs x 12 epochs would take hours. The cpu
+    # cpu: what fits a 2-core machine in minutes. The paper's Transformer trains at 173-185 / 374-413 samples/s on
+    # 1 / 2 cores here (benchmarks/bench_students.py), so 200k pairs x 12 epochs would take hours. The cpu
     # Transformer has half the width (d 128, 4 heads of 32) and 2 layers; the MLP keeps the paper's 3:4:4:2 shape;
     # they stay near parameter parity (449,025 vs 437,624).
     # 64 envs x 625 steps: 12.5 s per env (two to three commands each), not 128 x 6 s of mostly stand-up transients

@@ -103,6 +103,10 @@ LOWSTATE_C = np.dtype(
     align=True,
 )  # fmt: skip
 assert LOWCMD_C.itemsize == LOWCMD_SIZE and LOWSTATE_C.itemsize == LOWSTATE_SIZE
+# C offsets read without the structured view (it costs microseconds to build, per received frame)
+_TICK_OFFSET = LOWSTATE_C.fields["tick"][1]  # 1100
+_FOOT_FORCE_OFFSET = LOWSTATE_C.fields["foot_force"][1]  # 1084
+assert LOWCMD_C.fields["crc"][1] == LOWCMD_SIZE - 4 and LOWSTATE_C.fields["crc"][1] == LOWSTATE_SIZE - 4
 
 # ---- CDR <-> C (body offsets: LowCmd motor_cmd[0].mode at 22, LowState motor_state[0].mode at 77) ---------------
 
@@ -165,9 +169,12 @@ def _validate(payload: bytes | bytearray | memoryview, size: int, kind: str) -> 
         raise FrameHeadError(f"bad head: {kind} head bytes are {payload[4]:02X} {payload[5]:02X}, expected FE EF")
 
 
-def _check_crc(c: bytearray, rec: np.ndarray, kind: str) -> None:
+_U32 = struct.Struct("<I")
+
+
+def _check_crc(c: bytearray, kind: str) -> None:
     want = crc32_struct(c)
-    got = int(rec["crc"])
+    got = _U32.unpack_from(c, len(c) - 4)[0]  # the crc is the struct's last word
     if got != want:
         raise FrameCrcError(f"bad crc: {kind} carries crc 0x{got:08X}, computed 0x{want:08X}")
 
@@ -266,7 +273,11 @@ class _Message:
 
     def __init__(self, image: bytearray | None = None) -> None:
         self._image = bytearray(self._size) if image is None else image
-        self._arr = np.frombuffer(self._image, dtype=self._dtype, count=1)
+
+    @_lazy
+    def _arr(self) -> np.ndarray:
+        """The (1,) structured view; built on first use only: decoding (crc, tick, floats) does not need it."""
+        return np.frombuffer(self._image, dtype=self._dtype, count=1)
 
     @_lazy
     def rec(self) -> np.void:
@@ -282,7 +293,7 @@ class _Message:
         return crc32_struct(self._image)
 
     def _seal(self) -> None:
-        self._arr["crc"] = crc32_struct(self._image)
+        _U32.pack_into(self._image, self._size - 4, crc32_struct(self._image))
 
     @_lazy
     def wireless_remote(self) -> np.ndarray:
@@ -332,9 +343,8 @@ class LowCmd(_Message):
     def decode(cls, payload: bytes | bytearray | memoryview) -> LowCmd:
         _validate(payload, LOWCMD_SIZE, "LowCmd")
         c = lowcmd_cdr_to_c(payload)
-        msg = cls(c)
-        _check_crc(c, msg._arr[0], "LowCmd")
-        return msg
+        _check_crc(c, "LowCmd")
+        return cls(c)
 
 
 class LowState(_Message):
@@ -351,7 +361,7 @@ class LowState(_Message):
     gyroscope = _imu_view("gyroscope")
     accelerometer = _imu_view("accelerometer")
     rpy = _imu_view("rpy")
-    foot_force = _lazy(lambda self: self._arr["foot_force"][0])
+    foot_force = _lazy(lambda self: np.frombuffer(self._image, dtype="<i2", count=4, offset=_FOOT_FORCE_OFFSET))
 
     @_lazy
     def motor_floats(self) -> np.ndarray:
@@ -374,11 +384,11 @@ class LowState(_Message):
 
     @property
     def tick(self) -> int:
-        return int(self._arr["tick"][0])
+        return _U32.unpack_from(self._image, _TICK_OFFSET)[0]
 
     @tick.setter
     def tick(self, value: int) -> None:
-        self._arr["tick"] = value & 0xFFFFFFFF
+        _U32.pack_into(self._image, _TICK_OFFSET, value & 0xFFFFFFFF)
 
     def encode(self) -> bytes:
         """Set the CRC and return the 1180-byte zenoh payload (what the robot, or an emulator, publishes)."""
@@ -389,6 +399,5 @@ class LowState(_Message):
     def decode(cls, payload: bytes | bytearray | memoryview) -> LowState:
         _validate(payload, LOWSTATE_SIZE, "LowState")
         c = lowstate_cdr_to_c(payload)
-        msg = cls(c)
-        _check_crc(c, msg._arr[0], "LowState")
-        return msg
+        _check_crc(c, "LowState")
+        return cls(c)
