@@ -3,6 +3,7 @@
     unilegs-train collect [--teachers models/teachers] [--preset cpu|paper] [--out runs/distill/data]
     unilegs-train student --kind transformer|mlp [--data runs/distill/data] [--preset cpu] [--dagger] [--out F.pt]
     unilegs-train student --kind transformer --init runs/distill/transformer.pt --dagger   # DAgger on a student
+    unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-rounds 2   # rounds: preset's
     unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt [--teachers models/teachers]
                          [--episodes 2] [--out runs/distill/table3]
 
@@ -37,6 +38,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
     s.add_argument("--epochs", type=int, help="default: the preset's")
     s.add_argument("--dagger", action="store_true", help="refine with DAgger rounds (needs --teachers)")
+    s.add_argument("--dagger-rounds", type=int, help="default: the preset's")
     s.add_argument("--init", help="start from this student checkpoint; with --dagger, refine it by DAgger only "
                                   "(no new offline training)")
     _teacher_args(s)
@@ -116,7 +118,8 @@ def student_main(args) -> int:
     if args.dagger:
         teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
         t0 = time.perf_counter()
-        model, datasets = dagger(model, datasets, teachers, p["dagger_rounds"], p["dagger_pairs"], p["collect_envs"],
+        rounds = args.dagger_rounds or p["dagger_rounds"]
+        model, datasets = dagger(model, datasets, teachers, rounds, p["dagger_pairs"], p["collect_envs"],
                                  max(2, epochs // 4), p["batch_size"], p["lr"] * 0.5, args.seed,
                                  descriptor_noise=p["descriptor_noise"])
         seconds += time.perf_counter() - t0

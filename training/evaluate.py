@@ -14,7 +14,6 @@ commands x episodes), and the metrics are means over envs of per-episode values:
 from __future__ import annotations
 
 import math
-
 from collections.abc import Callable
 from pathlib import Path
 

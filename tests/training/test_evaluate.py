@@ -1,0 +1,26 @@
+"""The evaluation: repeated episodes of one command differ, and the same seed reproduces them exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from unilegs.contract import initial_action
+from unilegs.robot import load_robot
+from unilegs.training.evaluate import evaluate_policy
+
+
+def test_episodes_differ_and_the_seed_reproduces_them():
+    desc = load_robot("a1")
+    a0 = initial_action(desc).astype(np.float32)
+
+    def hold(obs):  # a constant stand action: what differs between episodes is only where they start
+        return np.tile(a0, (len(obs), 1))
+
+    same_twice = ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    first = evaluate_policy(desc, hold, episodes=1, commands=same_twice, seed=3)
+    again = evaluate_policy(desc, hold, episodes=1, commands=same_twice, seed=3)
+    other = evaluate_policy(desc, hold, episodes=1, commands=same_twice, seed=4)
+    r = [c["return"] for c in first["per_command"]]
+    assert r[0] != r[1]  # two episodes of one command start from different states
+    assert [c["return"] for c in again["per_command"]] == r  # same seed, same states, same numbers
+    assert [c["return"] for c in other["per_command"]] != r
