@@ -137,3 +137,26 @@ def test_table_and_bar_plot(tmp_path):
     assert "| *Average (training)* | 1.0000 | 0.9400 | 0.8900 |" in md and md.strip().endswith("| 0.7200 | 0.6700 |")
     bar_plot(table, ["transformer", "mlp"], tmp_path / "t.png")
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data, capsys):
+    """DAgger with the committed teachers: each round adds dagger_pairs per robot, labelled by that robot's teacher."""
+    from pathlib import Path
+
+    from unilegs.training.cli import train_main
+
+    teachers = Path(__file__).resolve().parents[2] / "models" / "teachers"
+    for d in tiny_data:
+        d.save(tmp_path / f"{d.robot}.npz")
+    out, dag = tmp_path / "mlp.pt", tmp_path / "mlp_dagger.pt"
+    assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--out", str(out)]) == 0
+    capsys.readouterr()
+    assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--init", str(out),
+                       "--dagger", "--dagger-rounds", "2", "--teachers", str(teachers), "--out", str(dag)]) == 0
+    log = capsys.readouterr().out
+    per_round = PRESETS["tiny"]["dagger_pairs"] * len(tiny_data)
+    start = sum(len(d.obs) for d in tiny_data)
+    assert f"dagger round 1: {start + per_round} pairs" in log
+    assert f"dagger round 2: {start + 2 * per_round} pairs" in log
+    _, meta = load_student(dag)
+    assert meta["dagger"] is True and meta["init"] == str(out)
