@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -141,8 +143,6 @@ def test_table_and_bar_plot(tmp_path):
 
 def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data, capsys):
     """DAgger with the committed teachers: each round adds dagger_pairs per robot, labelled by that robot's teacher."""
-    from pathlib import Path
-
     from unilegs.training.cli import train_main
 
     teachers = Path(__file__).resolve().parents[2] / "models" / "teachers"
