@@ -2,10 +2,14 @@
 
     unilegs-export student.pt                       # -> student_go2.onnx for the default robot (go2)
     unilegs-export student.pt -o policy.onnx --robot a1
+    unilegs-export student.pt --recorded runs/distill/data/a1.npz --robot a1   # parity also on a collected dataset
 
 The checkpoint is what ``unilegs-train student`` writes: ``{"format": "unilegs-student", "student": kind, "hparams":
 {...}, "state_dict": {...}, ...}``. The export bakes the robot's morphology descriptor into the graph, so the file takes
-only the contract's ``obs`` and the runtime needs nothing else. Parity against torch is checked and printed.
+only the contract's ``obs`` and the runtime needs nothing else. Parity against torch is checked and printed, on random
+observations and on recorded ones: by default the exported policy itself drives the robot in the simulator for
+``--record-steps`` control steps (4 envs) and the observations it visits are the recorded set; ``--recorded F.npz``
+uses a dataset written by ``unilegs-train collect`` instead.
 """
 
 from __future__ import annotations
@@ -14,13 +18,47 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from unilegs.contract import ContractError
 from unilegs.robot import DescriptionError, load_robot
 from unilegs.training.students import CheckpointError, load_student
 
 
-def export_student(checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None):
-    """Export one robot's policy from a student checkpoint; returns the ``ExportReport``."""
+RECORD_ENVS = 4
+
+
+def record_observations(desc, policy, steps: int, seed: int = 0) -> np.ndarray:
+    """Observations the torch ``policy`` visits when it drives ``desc`` in the evaluation env for ``steps`` steps."""
+    from unilegs.training.distill import numpy_act_fn, rollout_pairs
+    from unilegs.training.evaluate import eval_config
+
+    act = numpy_act_fn(policy)
+    return rollout_pairs(desc, act, act, steps * RECORD_ENVS, RECORD_ENVS, seed, eval_config("flat"),
+                         action_noise=0.0).obs
+
+
+def load_recorded(path: str | Path, desc) -> np.ndarray:
+    """The observations of a collected dataset (``RobotData`` .npz); they must fit ``desc``'s contract."""
+    from unilegs.contract import ObservationLayout
+
+    try:
+        with np.load(path) as f:
+            obs = np.asarray(f["obs"], dtype=np.float32)
+    except (OSError, KeyError, ValueError) as e:
+        raise ContractError(f"{path}: not a dataset with an 'obs' array ({e})") from e
+    size = ObservationLayout(desc.num_joints).size
+    if obs.ndim != 2 or obs.shape[1] != size:
+        raise ContractError(f"{path}: observations of shape {obs.shape}; robot {desc.name} takes (N, {size})")
+    return obs[:200]
+
+
+def export_student(checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None,
+                   record_steps: int = 50):
+    """Export one robot's policy from a student checkpoint; returns the ``ExportReport``.
+
+    Parity is checked on ``recorded_obs`` when given, else on ``record_steps`` steps of the policy driving the robot
+    (0: random observations only)."""
     from unilegs.export.onnx_io import export_policy
     from unilegs.training.students import MAX_JOINTS, RobotPolicy
 
@@ -32,10 +70,13 @@ def export_student(checkpoint: str | Path, robot: str, output: str | Path | None
     out = Path(output) if output else Path(checkpoint).with_name(f"{Path(checkpoint).stem}_{desc.name}.onnx")
     extra = {"student": ckpt["student"], "checkpoint": Path(checkpoint).name,
              "train_robots": ckpt.get("train_robots", []), "zero_shot": desc.name not in ckpt.get("train_robots", [])}
-    return export_policy(RobotPolicy(model, desc), desc, out, extra, recorded_obs)
+    policy = RobotPolicy(model, desc).eval()
+    if recorded_obs is None and record_steps > 0:
+        recorded_obs = record_observations(desc, policy, record_steps)
+    return export_policy(policy, desc, out, extra, recorded_obs)
 
 
-def export_teacher(checkpoint: str | Path, output: str | Path | None = None):
+def export_teacher(checkpoint: str | Path, output: str | Path | None = None, record_steps: int = 50):
     """Export a teacher's actor (rsl_rl, normaliser included) for the robot it was trained on."""
     from unilegs.export.onnx_io import export_policy
     from unilegs.training.evaluate import load_teacher_actor
@@ -46,7 +87,9 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None):
     except (KeyError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"{path}: not a teacher checkpoint with a config.toml beside it ({e})") from e
     out = Path(output) if output else path.with_name(f"teacher_{desc.name}.onnx")
-    return export_policy(actor.as_onnx(verbose=False), desc, out, {"teacher": path.name, "preset": cfg.get("preset")})
+    policy = actor.as_onnx(verbose=False).eval()
+    recorded = record_observations(desc, policy, record_steps) if record_steps > 0 else None
+    return export_policy(policy, desc, out, {"teacher": path.name, "preset": cfg.get("preset")}, recorded)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,12 +98,16 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-o", "--output", help="output .onnx path (default: <checkpoint>_<robot>.onnx)")
     ap.add_argument("--robot", default="go2", help="robot to export for (default: go2)")
     ap.add_argument("--teacher", action="store_true", help="the checkpoint is a teacher (exported for its own robot)")
+    ap.add_argument("--record-steps", type=int, default=50,
+                    help="parity on the observations of this many simulated steps of the policy (default 50; 0: off)")
+    ap.add_argument("--recorded", help="parity on the observations of this dataset (.npz from unilegs-train collect)")
     args = ap.parse_args(argv)
     try:
         if args.teacher:
-            report = export_teacher(args.checkpoint, args.output)
+            report = export_teacher(args.checkpoint, args.output, args.record_steps)
         else:
-            report = export_student(args.checkpoint, args.robot, args.output)
+            recorded = load_recorded(args.recorded, load_robot(args.robot)) if args.recorded else None
+            report = export_student(args.checkpoint, args.robot, args.output, recorded, args.record_steps)
     except (CheckpointError, DescriptionError, ContractError, FileNotFoundError) as e:
         print(f"unilegs-export: {e}", file=sys.stderr)
         return 2

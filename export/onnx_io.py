@@ -11,6 +11,7 @@ given.
 from __future__ import annotations
 
 import json
+import os
 import time
 import warnings
 from dataclasses import dataclass
@@ -72,21 +73,29 @@ def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | P
         program = torch.onnx.export(policy, (example,), dynamo=True, opset_version=OPSET, input_names=["obs"],
                                     output_names=["actions"], dynamic_shapes=({0: batch},), optimize=True,
                                     verbose=False)
-    program.save(str(path), external_data=False)
-    model = onnx.load(str(path))
-    meta = contract_metadata(desc, layout)
-    meta["unilegs.provenance"] = json.dumps({"torch": torch.__version__, "exported_unix": time.time(),
-                                             **(extra_metadata or {})})
-    onnx.helper.set_model_props(model, {**{p.key: p.value for p in model.metadata_props}, **meta})
-    model.producer_name = "unilegs"
-    onnx.checker.check_model(model)
-    onnx.save(model, str(path))
-    seconds = time.perf_counter() - t0
-    err_random = parity(policy, path, random_observations(desc, 50, seed=2))
-    err_recorded = None if recorded_obs is None else parity(policy, path, recorded_obs.astype(np.float32))
-    worst = max(err_random, err_recorded or 0.0)
-    if worst > PARITY_ATOL:
-        raise ContractError(f"{path}: ONNX output differs from torch by {worst:.2e} (> {PARITY_ATOL:.0e})")
+    # written beside the target and moved over it only once parity holds: a failed export leaves no file behind and
+    # never replaces a good one
+    tmp = path.with_name(path.name + ".partial")
+    try:
+        program.save(str(tmp), external_data=False)
+        model = onnx.load(str(tmp))
+        meta = contract_metadata(desc, layout)
+        meta["unilegs.provenance"] = json.dumps({"torch": torch.__version__, "exported_unix": time.time(),
+                                                 **(extra_metadata or {})})
+        onnx.helper.set_model_props(model, {**{p.key: p.value for p in model.metadata_props}, **meta})
+        model.producer_name = "unilegs"
+        onnx.checker.check_model(model)
+        onnx.save(model, str(tmp))
+        seconds = time.perf_counter() - t0
+        err_random = parity(policy, tmp, random_observations(desc, 50, seed=2))
+        err_recorded = None if recorded_obs is None else parity(policy, tmp, recorded_obs.astype(np.float32))
+        worst = max(err_random, err_recorded or 0.0)
+        if worst > PARITY_ATOL:
+            raise ContractError(f"{path}: ONNX output differs from torch by {worst:.2e} (> {PARITY_ATOL:.0e}); "
+                                "nothing written")
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
     return ExportReport(str(path), seconds, err_random, err_recorded, path.stat().st_size)
 
 

@@ -214,14 +214,17 @@ def save_student(model: nn.Module, path: str | Path, train_robots: list[str], ex
 
 
 # ---- 3. DAgger ------------------------------------------------------------------------------------------------------
-def student_act_fn(model: nn.Module, desc: RobotDescription):
-    policy = RobotPolicy(model, desc).eval()
-
+def numpy_act_fn(policy: nn.Module):
+    """obs array -> action array through a torch policy (obs (B, obs_size) -> actions (B, n)), no gradients."""
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
             return policy(torch.as_tensor(obs, dtype=torch.float32)).numpy()
 
     return act
+
+
+def student_act_fn(model: nn.Module, desc: RobotDescription):
+    return numpy_act_fn(RobotPolicy(model, desc).eval())
 
 
 def dagger(model: nn.Module, datasets: list[RobotData], teachers: dict[str, str], rounds: int, pairs: int,

@@ -4,6 +4,7 @@
     unilegs-train student --kind transformer|mlp [--data runs/distill/data] [--preset cpu] [--dagger] [--out F.pt]
     unilegs-train student --kind transformer --init runs/distill/transformer.pt --dagger   # DAgger on a student
     unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-rounds 2   # rounds: preset's
+    unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-epochs 10  # retraining per round
     unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt [--teachers models/teachers]
                          [--episodes 2] [--out runs/distill/table3]
 
@@ -39,6 +40,10 @@ def add_parsers(sub) -> None:
     s.add_argument("--epochs", type=int, help="default: the preset's")
     s.add_argument("--dagger", action="store_true", help="refine with DAgger rounds (needs --teachers)")
     s.add_argument("--dagger-rounds", type=int, help="default: the preset's")
+    s.add_argument("--dagger-epochs", type=int, help="epochs of retraining per DAgger round (default: a quarter of "
+                                                      "--epochs, at least 2)")
+    s.add_argument("--dagger-envs", type=int, help="parallel envs of each DAgger rollout (default: the preset's "
+                                                    "collect_envs); more envs = shorter rollouts = more starts")
     s.add_argument("--init", help="start from this student checkpoint; with --dagger, refine it by DAgger only "
                                   "(no new offline training)")
     _teacher_args(s)
@@ -119,9 +124,9 @@ def student_main(args) -> int:
         teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
         t0 = time.perf_counter()
         rounds = args.dagger_rounds or p["dagger_rounds"]
-        model, datasets = dagger(model, datasets, teachers, rounds, p["dagger_pairs"], p["collect_envs"],
-                                 max(2, epochs // 4), p["batch_size"], p["lr"] * 0.5, args.seed,
-                                 descriptor_noise=p["descriptor_noise"])
+        envs, dagger_epochs = args.dagger_envs or p["collect_envs"], args.dagger_epochs or max(2, epochs // 4)
+        model, datasets = dagger(model, datasets, teachers, rounds, p["dagger_pairs"], envs, dagger_epochs,
+                                 p["batch_size"], p["lr"] * 0.5, args.seed, descriptor_noise=p["descriptor_noise"])
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -69,6 +69,8 @@ def test_distillation_lowers_the_loss_and_exports(kind, tiny_data, tmp_path):
     # zero-shot export for Go2 (never seen), then the runtime loads it against the Go2 description
     report = export_student(ckpt, "go2", tmp_path / "go2.onnx")
     assert report.max_abs_err_random <= 1e-5
+    # recorded: the observations the exported policy visits when it drives Go2 in the simulator
+    assert report.max_abs_err_recorded is not None and report.max_abs_err_recorded <= 1e-5
     policy = OnnxPolicy.load(tmp_path / "go2.onnx", load_robot("go2"))
     obs = np.zeros(policy.obs_size, dtype=np.float32)
     ref = student_act_fn(model, load_robot("go2"))(obs[None])[0]
@@ -97,6 +99,42 @@ def test_export_cli_reports_errors(tmp_path, capsys):
 
     assert main([str(tmp_path / "missing.pt")]) == 2
     assert "checkpoint not found" in capsys.readouterr().err
+
+
+def test_export_cli_recorded_dataset(tmp_path, tiny_data, capsys):
+    """--recorded takes a collected dataset's observations; one of another robot's size is refused, nothing written."""
+    from unilegs.export.cli import main
+    from unilegs.training.students import make_student
+
+    ckpt = tmp_path / "mlp.pt"
+    save_student(make_student("mlp", hidden=(32,)), ckpt, ["a1", "hexapod"])
+    a1, hexapod = tiny_data
+    a1.save(tmp_path / "a1.npz")
+    hexapod.save(tmp_path / "hexapod.npz")
+    assert main([str(ckpt), "--robot", "go2", "--recorded", str(tmp_path / "hexapod.npz"),
+                 "-o", str(tmp_path / "bad.onnx")]) == 2
+    assert "robot go2 takes (N, 225)" in capsys.readouterr().err and not (tmp_path / "bad.onnx").exists()
+    assert main([str(ckpt), "--robot", "a1", "--recorded", str(tmp_path / "a1.npz"),
+                 "-o", str(tmp_path / "a1.onnx")]) == 0
+    line = capsys.readouterr().out
+    assert "(recorded)" in line and "n/a" not in line
+
+
+def test_export_refuses_a_graph_that_differs_from_torch(tmp_path):
+    """Parity is enforced: a policy whose output is random per call cannot match its ONNX graph; the file it would
+    have replaced is kept and no partial file is left."""
+    from unilegs.contract import ContractError
+    from unilegs.export.onnx_io import export_policy
+
+    class Noisy(torch.nn.Module):
+        def forward(self, obs):
+            return torch.rand(obs.shape[0], 12) + 0.0 * obs[:, :12]
+
+    good = tmp_path / "policy.onnx"
+    good.write_bytes(b"the previous export")
+    with pytest.raises(ContractError, match="differs from torch"):
+        export_policy(Noisy(), load_robot("a1"), good)
+    assert good.read_bytes() == b"the previous export" and [p.name for p in tmp_path.iterdir()] == ["policy.onnx"]
 
 
 def test_student_cli_on_tiny_data(tmp_path, tiny_data, capsys):
@@ -141,9 +179,19 @@ def test_table_and_bar_plot(tmp_path):
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data, capsys):
-    """DAgger with the committed teachers: each round adds dagger_pairs per robot, labelled by that robot's teacher."""
+def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data, capsys, monkeypatch):
+    """DAgger with the committed teachers: each round adds dagger_pairs per robot, labelled by that robot's teacher,
+    rolled out in --dagger-envs envs, and retrains --dagger-epochs epochs (the tiny preset's defaults: 8 and 2)."""
+    import unilegs.training.distill as distill_module
     from unilegs.training.cli import train_main
+
+    envs_used = []
+
+    def recording_rollout(*args, **kwargs):
+        envs_used.append(args[4])  # rollout_pairs(desc, driver, labeller, pairs, num_envs, ...)
+        return rollout_pairs(*args, **kwargs)
+
+    monkeypatch.setattr(distill_module, "rollout_pairs", recording_rollout)
 
     teachers = Path(__file__).resolve().parents[2] / "models" / "teachers"
     for d in tiny_data:
@@ -152,11 +200,15 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
     assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--out", str(out)]) == 0
     capsys.readouterr()
     assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--init", str(out),
-                       "--dagger", "--dagger-rounds", "2", "--teachers", str(teachers), "--out", str(dag)]) == 0
+                       "--dagger", "--dagger-rounds", "2", "--dagger-epochs", "3", "--dagger-envs", "4",
+                       "--teachers", str(teachers), "--out", str(dag)]) == 0
     log = capsys.readouterr().out
     per_round = PRESETS["tiny"]["dagger_pairs"] * len(tiny_data)
     start = sum(len(d.obs) for d in tiny_data)
     assert f"dagger round 1: {start + per_round} pairs" in log
     assert f"dagger round 2: {start + 2 * per_round} pairs" in log
+    # patience 2 cannot stop before the third epoch is logged, so each round prints epochs 0, 1, 2 and no more
+    assert log.count("epoch   2 ") == 2 and "epoch   3 " not in log
+    assert envs_used == [4] * (2 * len(tiny_data))
     _, meta = load_student(dag)
     assert meta["dagger"] is True and meta["init"] == str(out)
