@@ -50,7 +50,10 @@ def load_recorded(path: str | Path, desc) -> np.ndarray:
     size = ObservationLayout(desc.num_joints).size
     if obs.ndim != 2 or obs.shape[1] != size:
         raise ContractError(f"{path}: observations of shape {obs.shape}; robot {desc.name} takes (N, {size})")
-    return obs[:200]
+    obs = obs[:200]  # parity runs every row at batch 1: 200 rows keep it to seconds
+    if not np.isfinite(obs).all():  # else parity would fail later as a misleading "ONNX differs from torch"
+        raise ContractError(f"{path}: the observations hold non-finite values")
+    return obs
 
 
 def export_student(checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None,

@@ -102,7 +102,8 @@ def test_export_cli_reports_errors(tmp_path, capsys):
 
 
 def test_export_cli_recorded_dataset(tmp_path, tiny_data, capsys):
-    """--recorded takes a collected dataset's observations; one of another robot's size is refused, nothing written."""
+    """--recorded takes a collected dataset's observations; one of another robot's size or with a NaN is refused and
+    nothing is written."""
     from unilegs.export.cli import main
     from unilegs.training.students import make_student
 
@@ -114,6 +115,12 @@ def test_export_cli_recorded_dataset(tmp_path, tiny_data, capsys):
     assert main([str(ckpt), "--robot", "go2", "--recorded", str(tmp_path / "hexapod.npz"),
                  "-o", str(tmp_path / "bad.onnx")]) == 2
     assert "robot go2 takes (N, 225)" in capsys.readouterr().err and not (tmp_path / "bad.onnx").exists()
+    obs = a1.obs.copy()
+    obs[3, 7] = np.nan
+    RobotData("a1", obs, a1.actions).save(tmp_path / "corrupt.npz")
+    assert main([str(ckpt), "--robot", "a1", "--recorded", str(tmp_path / "corrupt.npz"),
+                 "-o", str(tmp_path / "bad.onnx")]) == 2
+    assert "non-finite" in capsys.readouterr().err and not (tmp_path / "bad.onnx").exists()
     assert main([str(ckpt), "--robot", "a1", "--recorded", str(tmp_path / "a1.npz"),
                  "-o", str(tmp_path / "a1.onnx")]) == 0
     line = capsys.readouterr().out
