@@ -101,6 +101,22 @@ def test_export_cli_reports_errors(tmp_path, capsys):
     assert "checkpoint not found" in capsys.readouterr().err
 
 
+def test_export_cli_refuses_a_robot_the_student_cannot_describe(tmp_path, capsys, monkeypatch):
+    """An unknown robot name, and a robot with more joints than the student's padding, end in a message, no file."""
+    import unilegs.training.students as students
+    from unilegs.export.cli import main
+    from unilegs.training.students import make_student
+
+    monkeypatch.setattr(students, "MAX_JOINTS", 12)  # a student padded to 12 joints: the hexapod has 18
+    ckpt = tmp_path / "mlp.pt"
+    save_student(make_student("mlp", hidden=(32,)), ckpt, ["a1"])
+    assert main([str(ckpt), "--robot", "nosuch", "-o", str(tmp_path / "x.onnx")]) == 2
+    assert "unknown robot 'nosuch'" in capsys.readouterr().err
+    assert main([str(ckpt), "--robot", "hexapod", "-o", str(tmp_path / "x.onnx")]) == 2
+    assert "has 18 joints; the student describes at most 12" in capsys.readouterr().err
+    assert not (tmp_path / "x.onnx").exists()
+
+
 def test_export_cli_recorded_dataset(tmp_path, tiny_data, capsys):
     """--recorded takes a collected dataset's observations; one of another robot's size or with a NaN is refused and
     nothing is written."""
