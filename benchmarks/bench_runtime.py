@@ -32,6 +32,9 @@ from unilegs.runtime.safety import SafetyConfig
 from unilegs.training.students import MLPTeacherPolicy, RobotPolicy, TransformerStudent, parameter_count
 
 
+WARMUP_TICKS = int(0.3 * 50)  # the first 0.3 s at 50 Hz (stand ramp, onnxruntime warm-up) are left out of the stats
+
+
 def make_policies(desc, folder: Path) -> dict[str, Path]:
     torch.manual_seed(0)
     from unilegs.contract import ObservationLayout
@@ -129,13 +132,13 @@ def main() -> None:
         for name, path in policies.items():
             s0 = steal_ms()
             loop = run_loop(desc, path, args.seconds, 50.0)
-            print(row(name, loop, skip=int(0.3 * 50), steal=_steal_cell(s0)), flush=True)
+            print(row(name, loop, skip=WARMUP_TICKS, steal=_steal_cell(s0)), flush=True)
         print("\ncompute only: lockstep sim (physics between ticks on the same thread, no physics thread competing for "
               "the GIL and the cores), same policies, same number of ticks (ms)\n")
         print("| policy | ticks | compute p50 | compute p90 | compute p99 | compute max |")
         print("|---|---|---|---|---|---|")
         for name, path in policies.items():
-            c = np.asarray(run_loop(desc, path, args.seconds, 50.0, realtime=False).stats.compute[15:]) * 1e3
+            c = np.asarray(run_loop(desc, path, args.seconds, 50.0, realtime=False).stats.compute[WARMUP_TICKS:]) * 1e3
             print(f"| {name} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 90):.3f} | "
                   f"{np.percentile(c, 99):.3f} | {c.max():.3f} |", flush=True)
         if args.sweep_seconds > 0:

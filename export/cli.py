@@ -41,12 +41,12 @@ def record_observations(desc, policy, steps: int, seed: int = 0) -> np.ndarray:
 def load_recorded(path: str | Path, desc) -> np.ndarray:
     """The observations of a collected dataset (``RobotData`` .npz); they must fit ``desc``'s contract."""
     from unilegs.contract import ObservationLayout
+    from unilegs.training.distill import RobotData
 
     try:
-        with np.load(path) as f:
-            obs = np.asarray(f["obs"], dtype=np.float32)
+        obs = RobotData.load(path).obs
     except (OSError, KeyError, ValueError) as e:
-        raise ContractError(f"{path}: not a dataset with an 'obs' array ({e})") from e
+        raise ContractError(f"{path}: not a dataset written by unilegs-train collect ({e})") from e
     size = ObservationLayout(desc.num_joints).size
     if obs.ndim != 2 or obs.shape[1] != size:
         raise ContractError(f"{path}: observations of shape {obs.shape}; robot {desc.name} takes (N, {size})")

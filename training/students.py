@@ -29,8 +29,12 @@ from unilegs.contract import HISTORY_LENGTH
 from unilegs.robot import RobotDescription
 
 MAX_JOINTS = 24
-JOINT_DESC_SIZE = 17
-BASE_DESC_SIZE = 6
+# descriptor layouts, in column order: (field, width); column groups below are derived from them by name
+JOINT_DESC_FIELDS = (("hip_xy", 2), ("hip_z", 1), ("axis", 3), ("place_in_leg", 3), ("link_length", 1),
+                     ("joint_range", 2), ("action_range", 2), ("default", 1), ("kp", 1), ("kd", 1))
+BASE_DESC_FIELDS = (("trunk_size", 3), ("mass", 1), ("leg_count", 1), ("base_height", 1))
+JOINT_DESC_SIZE = sum(w for _, w in JOINT_DESC_FIELDS)
+BASE_DESC_SIZE = sum(w for _, w in BASE_DESC_FIELDS)
 JOINT_OBS_SIZE = 3 * HISTORY_LENGTH
 BASE_OBS_SIZE = 9 * HISTORY_LENGTH
 
@@ -68,9 +72,19 @@ def base_descriptor(desc: RobotDescription) -> np.ndarray:
 # student must respond smoothly to it, and an unseen robot lands inside what it has seen. The jitter alone (x0.67-1.49)
 # did not stop the limits working as an ID (Go2 still fell in 3 of 8 episodes, none with A1's limits), so the limits
 # are not in the descriptor at all: they bound the motors, they do not shape the gait.
-JOINT_SCALE_COLUMNS = [9, 15, 16]                # link length, kp, kd: log-uniform factor
-JOINT_OFFSET_COLUMNS = [0, 1, 10, 11, 12, 13, 14]  # hip x / y, joint range, action center / half range, default
-BASE_SCALE_COLUMNS = [0, 1, 2, 3, 5]             # trunk size, mass, standing height (leg count stays exact)
+def _columns(fields: tuple[tuple[str, int], ...], *names: str) -> list[int]:
+    """Column indices of the named fields of a descriptor layout."""
+    out, start = [], 0
+    for name, width in fields:
+        if name in names:
+            out += range(start, start + width)
+        start += width
+    return out
+
+
+JOINT_SCALE_COLUMNS = _columns(JOINT_DESC_FIELDS, "link_length", "kp", "kd")  # log-uniform factor
+JOINT_OFFSET_COLUMNS = _columns(JOINT_DESC_FIELDS, "hip_xy", "joint_range", "action_range", "default")  # + noise
+BASE_SCALE_COLUMNS = _columns(BASE_DESC_FIELDS, "trunk_size", "mass", "base_height")  # leg count stays exact
 
 
 def augment_descriptors(base_desc: torch.Tensor, joint_desc: torch.Tensor, strength: float,
