@@ -131,7 +131,8 @@ def assert_hal_watchdog_then_loop(r, k: int) -> None:
     Two bounds, because two threads act: the HAL's 100 Hz sender thread detects the silent motor (reply timeout + one
     send period to send the unanswered frame + one to check it, plus ``HAL_SCHED_SLACK_S`` for this VM, whose threads
     are measured to wake up to 42 ms late at p99; the bound stays below the loop's own 0.3 s stale limit, and the
-    fault kind already proves the HAL fired first), then the loop's damping follows within 2 control periods.
+    fault kind already proves the HAL fired first), then the loop's damping follows within 2 control periods (or in the
+    tick that was under way when the HAL fired).
     """
     ticks = r.probe.ticks
     fresh = [i for i in range(1, k) if ticks[i][2] != ticks[i - 1][2]]
@@ -140,8 +141,10 @@ def assert_hal_watchdog_then_loop(r, k: int) -> None:
     assert t_fault is not None and t_fault > ticks[fresh[-1]][0], (t_fault, ticks[fresh[-1]][0])
     hal_period = 1.0 / 100
     assert t_fault - ticks[fresh[-1]][0] <= REPLY_TIMEOUT_S + 2 * hal_period + HAL_SCHED_SLACK_S
+    # A tick's time is taken when it starts, and the HAL thread can fire while a tick is under way: that tick
+    # (the last one to start before the fault) may already see the damping, one tick before the first to start after.
     k_first = next(i for i, tk in enumerate(ticks) if tk[0] > t_fault)
-    assert 0 <= k - k_first <= 2, (k, k_first)
+    assert -1 <= k - k_first <= 2, (k, k_first)
 
 
 @pytest.mark.parametrize(
