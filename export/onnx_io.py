@@ -10,7 +10,9 @@ given.
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import os
 import time
 import warnings
@@ -53,6 +55,19 @@ def random_observations(desc: RobotDescription, count: int, seed: int = 0) -> np
     return obs.reshape(count, -1).astype(np.float32)
 
 
+@contextlib.contextmanager
+def _quiet_logger(name: str):
+    """Hide a logger's warnings for a while: torch's exporter logs one line per torchvision op it skips, which says
+    nothing about a locomotion policy (torchvision is not a dependency)."""
+    logger = logging.getLogger(name)
+    level = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
 def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | Path, extra_metadata: dict | None = None,
                   recorded_obs: np.ndarray | None = None) -> ExportReport:
     """Export ``policy`` (obs (B, obs_size) -> actions (B, n)) for ``desc``; raises ContractError on parity failure."""
@@ -68,7 +83,7 @@ def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | P
                             f"expected (2, {desc.num_joints}) for robot {desc.name}")
     t0 = time.perf_counter()
     batch = torch.export.Dim("batch", min=1, max=65536)
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _quiet_logger("torch.onnx._internal.exporter._registration"):
         warnings.simplefilter("ignore")
         program = torch.onnx.export(policy, (example,), dynamo=True, opset_version=OPSET, input_names=["obs"],
                                     output_names=["actions"], dynamic_shapes=({0: batch},), optimize=True,
