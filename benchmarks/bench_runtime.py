@@ -51,12 +51,14 @@ def make_policies(desc, folder: Path) -> dict[str, Path]:
     return out
 
 
-def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True) -> ControlLoop:
+def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True, warm_s: float = 1e-3
+             ) -> ControlLoop:
     """``realtime=False``: lockstep sim, so physics runs between ticks on the loop's own thread (simulated time):
     the compute column is then the runtime's own work with nothing else running in the process."""
     policy = OnnxPolicy.load(policy_path, desc)
     safety = SafetyConfig(max_tilt_deg=180.0, velocity_fraction=1e9, overrun_s=float("inf"), stale_state_s=1.0)
-    cfg = LoopConfig(rate_hz=rate, duration_s=seconds, passive_s=0.0, stand_s=0.2, walk_after_s=0.0, safety=safety)
+    cfg = LoopConfig(rate_hz=rate, duration_s=seconds, passive_s=0.0, stand_s=0.2, walk_after_s=0.0, safety=safety,
+                     warm_s=warm_s)
     hal = SimHal(desc, realtime=realtime)
     hal.open()
     try:
@@ -114,6 +116,8 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0, help="run length per policy at 50 Hz")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="run length per rate in the sweep (0: skip)")
     ap.add_argument("--only", choices=["mlp", "transformer"], help="benchmark one policy only")
+    ap.add_argument("--warm-ms", type=float, default=1.0,
+                    help="the loop's rehearsal before each deadline (LoopConfig.warm_s, in ms; 0: off)")
     args = ap.parse_args()
     desc = load_robot(args.robot)
     torch.set_num_threads(1)
@@ -121,7 +125,8 @@ def main() -> None:
         policies = make_policies(desc, Path(tmp))
         if args.only:
             policies = {k: v for k, v in policies.items() if k.startswith(args.only)}
-        print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time (ms)\n")
+        print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time, rehearsal "
+              f"{args.warm_ms:g} ms before each deadline (ms)\n")
         print("| policy | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 | jitter max "
               "| missed | VM steal (ms) |")
         print("|---|---|---|---|---|---|---|---|---|---|---|")
@@ -131,14 +136,15 @@ def main() -> None:
               f"{np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} | {_steal_cell(s0)} |", flush=True)
         for name, path in policies.items():
             s0 = steal_ms()
-            loop = run_loop(desc, path, args.seconds, 50.0)
+            loop = run_loop(desc, path, args.seconds, 50.0, warm_s=args.warm_ms * 1e-3)
             print(row(name, loop, skip=WARMUP_TICKS, steal=_steal_cell(s0)), flush=True)
         print("\ncompute only: lockstep sim (physics between ticks on the same thread, no physics thread competing for "
               "the GIL and the cores), same policies, same number of ticks (ms)\n")
         print("| policy | ticks | compute p50 | compute p90 | compute p99 | compute max |")
         print("|---|---|---|---|---|---|")
         for name, path in policies.items():
-            c = np.asarray(run_loop(desc, path, args.seconds, 50.0, realtime=False).stats.compute[WARMUP_TICKS:]) * 1e3
+            loop = run_loop(desc, path, args.seconds, 50.0, realtime=False, warm_s=args.warm_ms * 1e-3)
+            c = np.asarray(loop.stats.compute[WARMUP_TICKS:]) * 1e3
             print(f"| {name} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 90):.3f} | "
                   f"{np.percentile(c, 99):.3f} | {c.max():.3f} |", flush=True)
         if args.sweep_seconds > 0:
@@ -146,7 +152,7 @@ def main() -> None:
             for name, path in policies.items():
                 best = None
                 for rate in (50, 100, 200, 333, 500, 1000):
-                    loop = run_loop(desc, path, args.sweep_seconds, float(rate))
+                    loop = run_loop(desc, path, args.sweep_seconds, float(rate), warm_s=args.warm_ms * 1e-3)
                     print(f"  {name}: {rate} Hz -> missed {loop.stats.missed} of {len(loop.stats.compute)}", flush=True)
                     if loop.stats.missed:
                         break

@@ -88,6 +88,11 @@ class ObservationLayout:
 
 def projected_gravity(quat_wxyz: np.ndarray) -> np.ndarray:
     """Gravity direction in the body frame, R(q)^T (0, 0, -1), for quaternions (..., 4) in (w, x, y, z) order."""
+    if quat_wxyz.ndim == 1 and quat_wxyz.dtype == np.float64:
+        # One state (the runtime, every tick): Python floats, one array at the end. The same IEEE double operations
+        # in the same order as the batched path, so the result is bit-identical, for a tenth of the numpy calls.
+        w, x, y, z = quat_wxyz.tolist()
+        return np.array([2.0 * (w * y - x * z), -2.0 * (w * x + y * z), -(1.0 - 2.0 * (x * x + y * y))])
     w, x, y, z = (quat_wxyz[..., i] for i in range(4))
     return np.stack([2.0 * (w * y - x * z), -2.0 * (w * x + y * z), -(1.0 - 2.0 * (x * x + y * y))], axis=-1)
 

@@ -53,6 +53,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stale-state watchdog in ms (default: 100 for go2, 250 for sim)")
     p.add_argument("--overrun-ms", type=float,
                    help="loop-overrun watchdog: DAMP when a tick starts this late (default: 50 for go2, 250 for sim)")
+    p.add_argument("--warm-ms", type=float, default=1.0,
+                   help="in WALK, rehearse the tick (policy included, results discarded) to end this long before "
+                        "each deadline, so the tick starts with warm caches (default 1; 0: off)")
     sim = p.add_argument_group("sim backend")
     sim.add_argument("--model", choices=["builtin", "menagerie"], default="builtin",
                      help="MuJoCo model: built from the description, or MuJoCo Menagerie's")
@@ -131,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     overrun_ms = args.overrun_ms if args.overrun_ms is not None else (250.0 if args.hal == "sim" else 50.0)
     safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=stale_ms / 1e3, overrun_s=overrun_ms / 1e3)
     config = LoopConfig(rate_hz=args.rate, duration_s=args.duration, auto=not (args.manual or args.hal != "sim"),
-                        safety=safety)
+                        safety=safety, warm_s=args.warm_ms / 1e3)
     recorder = None
     try:
         hal.open()

@@ -59,6 +59,9 @@ class LoopConfig:
     """Wait at most this long for the first state before refusing to start."""
     exit_after_damp_s: float | None = None
     """End the run this long after entering DAMP (None: keep damping until the duration ends / operator quits)."""
+    warm_s: float = 1e-3
+    """In WALK, rehearse the tick's work so that it ends this long before each deadline (0: off); see
+    ``ControlLoop._rehearse``."""
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
 
@@ -101,6 +104,8 @@ class ControlLoop:
         self._last_seq, self._last_fresh = -1, 0.0
         self._quit = False
         self._limit_logged: dict[str, float] = {}
+        self._walk_started, self._walk_state = False, None
+        self._warm_cmd, self._rehearse_s = np.zeros(3), 0.0
 
     # ---- mode changes ---------------------------------------------------------------------------------------------
     def _enter(self, mode: Mode, now: float, state: RobotState | None = None) -> None:
@@ -116,7 +121,7 @@ class ControlLoop:
             self._prev_target = state.q.copy()
         if mode is Mode.WALK and state is not None:
             self._prev_action = self.mapping.to_action(self._prev_target if self._prev_target is not None else state.q)
-            self._walk_started = False
+            self._walk_started, self._walk_state = False, None
         if mode is Mode.DAMP:
             self.hal.damp()
 
@@ -160,7 +165,7 @@ class ControlLoop:
         t_stop = None if self.cfg.duration_s is None else deadline + self.cfg.duration_s
         try:
             while not self._quit:
-                self.clock.sleep_until(deadline)
+                self._wait(deadline)
                 now = self.clock.now()
                 if t_stop is not None and now >= t_stop - 1e-9:
                     break
@@ -183,6 +188,39 @@ class ControlLoop:
                 self._enter(Mode.DAMP, now)
             self.stats.end = now
         return self.stats
+
+    def _wait(self, deadline: float) -> None:
+        """Sleep to the deadline; in WALK, rehearse first, early enough to end ``warm_s`` before it."""
+        if self.cfg.warm_s > 0 and self._walk_state is not None and self.mode is Mode.WALK:
+            # the rehearsal's own duration is tracked as a decaying maximum (up at once, down 5 % a tick), so a
+            # slow policy starts earlier instead of running into the deadline
+            lead = min(self.cfg.warm_s + self._rehearse_s, 0.5 * self.period)
+            if deadline - self.clock.now() > lead:
+                self.clock.sleep_until(deadline - lead)
+                t0 = time.perf_counter()
+                self._rehearse()
+                self._rehearse_s = max(time.perf_counter() - t0, 0.95 * self._rehearse_s)
+        self.clock.sleep_until(deadline)
+
+    def _rehearse(self) -> None:
+        """Run the WALK tick's arithmetic on the last tick's state and discard every result; changes no loop state.
+
+        Why: between two ticks the loop's code and data leave the CPU caches (on this project's VM a tick ran 4-5x
+        slower in real time than back to back: MLP 0.52 vs 0.11 ms p50). Touching the same path just before the
+        deadline brings them back, so the tick that follows is faster (benchmarks/bench_runtime.py --warm-ms). It
+        costs one extra inference per tick. Only a policy with a ``warm`` method (one that promises to hold no state) is run.
+        """
+        warm, state = getattr(self.policy, "warm", None), self._walk_state
+        if warm is None:
+            return
+        try:
+            self.safety.check_state(state, check_tilt=True)
+            self.observation_frame(state, self._warm_cmd)
+            warm(self.history.flat()[0])
+            target = self.mapping.to_targets(self._prev_action)
+            self.safety.limit_targets(target, self._prev_target, state.q, self.kp_walk)
+        except Exception:  # noqa: BLE001  the tick runs the same path next and turns any error into a fault
+            pass
 
     def _damp_expired(self, now: float) -> bool:
         return (self.mode is Mode.DAMP and self.cfg.exit_after_damp_s is not None
@@ -275,6 +313,7 @@ class ControlLoop:
             target = (1 - alpha) * self._stand_from + alpha * self.desc.default_pose
             kp, kd = np.full(n, self.desc.stand_kp), np.full(n, self.desc.stand_kd)
         else:  # WALK
+            self._walk_state = state  # what the next rehearsal works on
             frame = self.observation_frame(state, op.velocity)
             if not self._walk_started:
                 self.history.reset(frame[None])

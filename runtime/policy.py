@@ -73,3 +73,7 @@ class OnnxPolicy:
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         self._obs[0] = obs
         return self.session.run([self.output_name], {self.input_name: self._obs})[0][0]
+
+    def warm(self, obs: np.ndarray) -> None:
+        """Run once and discard the output (the loop's rehearsal before a deadline): the session holds no state."""
+        self(obs)

@@ -77,33 +77,32 @@ class SafetyFilter:
 
     def clamp_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
                       ) -> np.ndarray:
-        """Apply the three target limits in order of authority (range last: it is the hard wall)."""
-        self.acted = {}
-        out = q_target
-        step = self.config.max_target_step
-        stepped = np.clip(out, prev_target - step, prev_target + step)
-        self._count("target_step", stepped, out)
-        out = stepped
-        with np.errstate(divide="ignore"):
-            band = np.where(kp > 0, self.tau_max / np.maximum(kp, 1e-9), np.inf)
-        torqued = np.clip(out, q - band, q + band)
-        self._count("torque_estimate", torqued, out)
-        out = torqued
-        ranged = np.clip(out, self.lower, self.upper)
-        self._count("joint_range", ranged, out)
-        return ranged
+        """Apply the three target limits and count the joints each one clamped (``acted``, ``counts``)."""
+        out, self.acted = self.limit_targets(q_target, prev_target, q, kp)
+        self.counts.update(self.acted)
+        return out
 
-    def _count(self, name: str, after: np.ndarray, before: np.ndarray) -> None:
-        hit = int(np.count_nonzero(np.abs(after - before) > 1e-9))
-        if hit:
-            self.counts[name] += hit
-            self.acted[name] = hit
+    def limit_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
+                      ) -> tuple[np.ndarray, dict[str, int]]:
+        """The three target limits in order of authority (range last: it is the hard wall), and how many joints each
+        clamped; changes nothing in the filter."""
+        acted: dict[str, int] = {}
+        step = self.config.max_target_step
+        out = _clamped("target_step", q_target, prev_target - step, prev_target + step, acted)
+        band = np.where(kp > 0, self.tau_max / np.maximum(kp, 1e-9), np.inf)
+        out = _clamped("torque_estimate", out, q - band, q + band, acted)
+        out = _clamped("joint_range", out, self.lower, self.upper, acted)
+        return out, acted
 
     def check_state(self, state: RobotState, check_tilt: bool) -> Fault | None:
         """A fault in this state, or None."""
-        for name in ("q", "dq", "quat", "gyro"):
-            if not np.all(np.isfinite(getattr(state, name))):
-                return Fault("nan_state", f"non-finite {name} in robot state")
+        # Fast path, every tick: a NaN or inf anywhere makes the total non-finite. Only then are the fields checked
+        # one by one, to name the field (finite values whose sum overflows are not a fault).
+        total = float(state.q.sum()) + float(state.dq.sum()) + float(state.quat.sum()) + float(state.gyro.sum())
+        if not math.isfinite(total):
+            for name in ("q", "dq", "quat", "gyro"):
+                if not np.all(np.isfinite(getattr(state, name))):
+                    return Fault("nan_state", f"non-finite {name} in robot state")
         over = np.abs(state.dq) > self.dq_max
         if np.any(over):
             j = int(np.argmax(over))
@@ -115,3 +114,11 @@ class SafetyFilter:
                 tilt = math.degrees(math.acos(float(np.clip(-gz, -1.0, 1.0))))
                 return Fault("tilt", f"trunk tilted {tilt:.0f} deg (limit {self.config.max_tilt_deg:.0f})")
         return None
+
+
+def _clamped(name: str, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, acted: dict[str, int]) -> np.ndarray:
+    out = np.clip(x, lo, hi)
+    hit = int(np.count_nonzero(out != x))  # np.clip returns an unclamped value exactly
+    if hit:
+        acted[name] = hit
+    return out

@@ -124,3 +124,13 @@ class TestMetadata:
     def test_no_contract_is_refused(self):
         with pytest.raises(ContractError, match="no UniLegs contract"):
             parse_metadata({"other": "1"})
+
+
+def test_projected_gravity_of_one_state_is_bit_identical_to_the_batch():
+    """The runtime's single-state path (Python floats) and training's batched path give the same bits."""
+    rng = np.random.default_rng(3)
+    quats = rng.normal(size=(64, 4))
+    quats /= np.linalg.norm(quats, axis=1, keepdims=True)
+    batch = projected_gravity(quats)
+    for q, g in zip(quats, batch, strict=True):
+        assert np.array_equal(projected_gravity(q), g)

@@ -226,3 +226,12 @@ def test_backend_damping_by_itself_ends_the_loop_in_damp(go2):
     loop.run()
     hal.close()
     assert_damped(hal, loop, "hal_damped")
+
+
+def test_limit_targets_is_clamp_targets_without_counting(go2):
+    f = SafetyFilter(go2, SafetyConfig(max_target_step=0.1))
+    q, kp = go2.default_pose, np.full(12, 20.0)
+    out, acted = f.limit_targets(q + 3.0, q, q, kp)
+    assert acted and not f.counts and not f.acted  # nothing recorded
+    np.testing.assert_array_equal(f.clamp_targets(q + 3.0, q, q, kp), out)
+    assert f.acted == acted and dict(f.counts) == acted
