@@ -2,6 +2,7 @@
 
     python benchmarks/bench_runtime.py                  # 30 s per policy at 50 Hz + a rate sweep
     python benchmarks/bench_runtime.py --seconds 600    # the 10-minute no-missed-deadline check
+    python benchmarks/bench_runtime.py --warm-ms 0,2 --repeats 5 --seconds 10 --sweep-seconds 0   # rehearsal A/B
 
 For two policies exported to ONNX exactly as ``unilegs-export`` does (random weights: compute does not depend on them):
 a small MLP ([256, 128, 64], a teacher-sized actor) and the paper-size Transformer student (d = 256, 8 heads,
@@ -51,7 +52,7 @@ def make_policies(desc, folder: Path) -> dict[str, Path]:
     return out
 
 
-def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True, warm_s: float = 1e-3
+def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True, warm_s: float = 2e-3
              ) -> ControlLoop:
     """``realtime=False``: lockstep sim, so physics runs between ticks on the loop's own thread (simulated time):
     the compute column is then the runtime's own work with nothing else running in the process."""
@@ -101,6 +102,11 @@ def _steal_cell(before: float | None) -> str:
     return "n/a" if before is None or after is None else f"{after - before:.0f}"
 
 
+def percentiles(loop: ControlLoop, skip: int) -> tuple[float, float, float, int]:
+    c, j = np.asarray(loop.stats.compute[skip:]) * 1e3, np.asarray(loop.stats.late[skip:]) * 1e3
+    return float(np.percentile(c, 50)), float(np.percentile(c, 99)), float(np.percentile(j, 99)), loop.stats.missed
+
+
 def row(name: str, loop: ControlLoop, skip: int, steal: str) -> str:
     st = loop.stats
     c = np.asarray(st.compute[skip:]) * 1e3
@@ -116,34 +122,49 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0, help="run length per policy at 50 Hz")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="run length per rate in the sweep (0: skip)")
     ap.add_argument("--only", choices=["mlp", "transformer"], help="benchmark one policy only")
-    ap.add_argument("--warm-ms", type=float, default=1.0,
-                    help="the loop's rehearsal before each deadline (LoopConfig.warm_s, in ms; 0: off)")
+    ap.add_argument("--warm-ms", default="2",
+                    help="the loop's rehearsal before each deadline (LoopConfig.warm_s) in ms, 0 = off; a list "
+                         "(0,2) runs each policy with each value in turn, for an A/B on the same minutes")
+    ap.add_argument("--repeats", type=int, default=1, help="repeat the real-time rows (interleaved); medians follow")
     args = ap.parse_args()
+    warms = [float(w) for w in args.warm_ms.split(",")]
     desc = load_robot(args.robot)
     torch.set_num_threads(1)
     with tempfile.TemporaryDirectory() as tmp:
         policies = make_policies(desc, Path(tmp))
         if args.only:
             policies = {k: v for k, v in policies.items() if k.startswith(args.only)}
-        print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time, rehearsal "
-              f"{args.warm_ms:g} ms before each deadline (ms)\n")
-        print("| policy | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 | jitter max "
-              "| missed | VM steal (ms) |")
-        print("|---|---|---|---|---|---|---|---|---|---|---|")
+        print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time (ms)\n")
+        print("| policy | warm (ms) | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 "
+              "| jitter max | missed | VM steal (ms) |")
+        print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         s0 = steal_ms()
         j = np.asarray(bare_loop(min(args.seconds, 30.0), 50.0)) * 1e3
-        print(f"| (empty loop, no sim: machine noise floor) | 50 | {len(j)} | - | - | - | {np.percentile(j, 50):.3f} | "
-              f"{np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} | {_steal_cell(s0)} |", flush=True)
-        for name, path in policies.items():
-            s0 = steal_ms()
-            loop = run_loop(desc, path, args.seconds, 50.0, warm_s=args.warm_ms * 1e-3)
-            print(row(name, loop, skip=WARMUP_TICKS, steal=_steal_cell(s0)), flush=True)
+        print(f"| (empty loop, no sim: machine noise floor) | - | 50 | {len(j)} | - | - | - | "
+              f"{np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} | "
+              f"{_steal_cell(s0)} |", flush=True)
+        rows: dict[tuple[str, float], list[tuple[float, ...]]] = {}
+        for _ in range(args.repeats):
+            for name, path in policies.items():
+                for w in warms:
+                    s0 = steal_ms()
+                    loop = run_loop(desc, path, args.seconds, 50.0, warm_s=w * 1e-3)
+                    print(row(f"{name} | {w:g}", loop, skip=WARMUP_TICKS, steal=_steal_cell(s0)), flush=True)
+                    rows.setdefault((name, w), []).append(percentiles(loop, WARMUP_TICKS))
+        if args.repeats > 1:
+            print(f"\nmedian of the {args.repeats} runs above (ms)\n")
+            print("| policy | warm (ms) | compute p50 | compute p99 | jitter p99 | missed (sum) |")
+            print("|---|---|---|---|---|---|")
+            for (name, w), r in rows.items():
+                a = np.asarray(r)
+                print(f"| {name} | {w:g} | {np.median(a[:, 0]):.3f} | {np.median(a[:, 1]):.3f} | "
+                      f"{np.median(a[:, 2]):.3f} | {int(a[:, 3].sum())} |")
         print("\ncompute only: lockstep sim (physics between ticks on the same thread, no physics thread competing for "
               "the GIL and the cores), same policies, same number of ticks (ms)\n")
         print("| policy | ticks | compute p50 | compute p90 | compute p99 | compute max |")
         print("|---|---|---|---|---|---|")
         for name, path in policies.items():
-            loop = run_loop(desc, path, args.seconds, 50.0, realtime=False, warm_s=args.warm_ms * 1e-3)
+            loop = run_loop(desc, path, args.seconds, 50.0, realtime=False, warm_s=warms[-1] * 1e-3)
             c = np.asarray(loop.stats.compute[WARMUP_TICKS:]) * 1e3
             print(f"| {name} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 90):.3f} | "
                   f"{np.percentile(c, 99):.3f} | {c.max():.3f} |", flush=True)
@@ -152,7 +173,7 @@ def main() -> None:
             for name, path in policies.items():
                 best = None
                 for rate in (50, 100, 200, 333, 500, 1000):
-                    loop = run_loop(desc, path, args.sweep_seconds, float(rate), warm_s=args.warm_ms * 1e-3)
+                    loop = run_loop(desc, path, args.sweep_seconds, float(rate), warm_s=warms[-1] * 1e-3)
                     print(f"  {name}: {rate} Hz -> missed {loop.stats.missed} of {len(loop.stats.compute)}", flush=True)
                     if loop.stats.missed:
                         break

@@ -59,7 +59,7 @@ class LoopConfig:
     """Wait at most this long for the first state before refusing to start."""
     exit_after_damp_s: float | None = None
     """End the run this long after entering DAMP (None: keep damping until the duration ends / operator quits)."""
-    warm_s: float = 1e-3
+    warm_s: float = 2e-3
     """In WALK, rehearse the tick's work so that it ends this long before each deadline (0: off); see
     ``ControlLoop._rehearse``."""
     safety: SafetyConfig = field(default_factory=SafetyConfig)
@@ -192,14 +192,17 @@ class ControlLoop:
     def _wait(self, deadline: float) -> None:
         """Sleep to the deadline; in WALK, rehearse first, early enough to end ``warm_s`` before it."""
         if self.cfg.warm_s > 0 and self._walk_state is not None and self.mode is Mode.WALK:
-            # the rehearsal's own duration is tracked as a decaying maximum (up at once, down 5 % a tick), so a
-            # slow policy starts earlier instead of running into the deadline
-            lead = min(self.cfg.warm_s + self._rehearse_s, 0.5 * self.period)
-            if deadline - self.clock.now() > lead:
+            # the rehearsal's own duration is tracked as a decaying maximum (up at once, down 1 % a tick: about the
+            # slowest of the last second), so a slow policy starts earlier instead of running into the deadline; one
+            # that does not fit in half a period is skipped (and a single slow one, a stall of the machine, ages out)
+            lead = self.cfg.warm_s + self._rehearse_s
+            if lead > 0.5 * self.period:
+                self._rehearse_s *= 0.99
+            elif deadline - self.clock.now() > lead:
                 self.clock.sleep_until(deadline - lead)
                 t0 = time.perf_counter()
                 self._rehearse()
-                self._rehearse_s = max(time.perf_counter() - t0, 0.95 * self._rehearse_s)
+                self._rehearse_s = max(time.perf_counter() - t0, 0.99 * self._rehearse_s)
         self.clock.sleep_until(deadline)
 
     def _rehearse(self) -> None:
@@ -207,8 +210,9 @@ class ControlLoop:
 
         Why: between two ticks the loop's code and data leave the CPU caches (on this project's VM a tick ran 4-5x
         slower in real time than back to back: MLP 0.52 vs 0.11 ms p50). Touching the same path just before the
-        deadline brings them back, so the tick that follows is faster (benchmarks/bench_runtime.py --warm-ms). It
-        costs one extra inference per tick. Only a policy with a ``warm`` method (one that promises to hold no state) is run.
+        deadline brings them back, so the tick that follows is faster (``benchmarks/bench_runtime.py --warm-ms 0,2``).
+        It costs one extra inference per tick. Only a policy with a ``warm`` method (one that promises to hold no
+        state) is rehearsed.
         """
         warm, state = getattr(self.policy, "warm", None), self._walk_state
         if warm is None:

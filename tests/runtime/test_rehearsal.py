@@ -25,9 +25,9 @@ class CommandProbe:
         self.events.append((t, kind, detail))
 
 
-def walk(desc, policy, warm_s: float):
-    hal, loop, _ = lockstep_loop(desc, policy, duration=3.0, operator=FixedCommand((0.5, 0.0, 0.0)), passive_s=0.2,
-                                 stand_s=0.5, walk_after_s=0.1, warm_s=warm_s)
+def walk(desc, policy, warm_s: float, rate_hz: float = 50.0, duration: float = 3.0):
+    hal, loop, _ = lockstep_loop(desc, policy, duration=duration, operator=FixedCommand((0.5, 0.0, 0.0)),
+                                 passive_s=0.2, stand_s=0.5, walk_after_s=0.1, warm_s=warm_s, rate_hz=rate_hz)
     probe = CommandProbe(hal)
     loop.recorder = probe
     try:
@@ -42,10 +42,7 @@ def test_rehearsal_runs_once_per_walk_tick_and_changes_no_command(go2):
     state and safety count is bit-identical, and the rehearsal ran the policy once after every WALK tick."""
     runs = {}
     for warm_s in (0.0, 1e-3):
-        policy = OnnxPolicy.load(cli.shipped_policy("go2"), go2)
-        warmed = []
-        inner = policy.warm
-        policy.warm = lambda obs, inner=inner, warmed=warmed: (warmed.append(obs.copy()), inner(obs))[1]
+        policy, warmed = counting_shipped_policy(go2)
         loop, probe = walk(go2, policy, warm_s)
         runs[warm_s] = (loop, probe, warmed)
     (cold, cold_probe, cold_warmed), (warm, warm_probe, warm_warmed) = runs[0.0], runs[1e-3]
@@ -60,6 +57,20 @@ def test_rehearsal_runs_once_per_walk_tick_and_changes_no_command(go2):
             assert (x is None and y is None) or np.array_equal(x, y)
     assert cold.safety.counts == warm.safety.counts and sum(warm.safety.counts.values()) > 0
     assert cold.stats.transitions == warm.stats.transitions
+
+
+def counting_shipped_policy(go2):
+    policy = OnnxPolicy.load(cli.shipped_policy("go2"), go2)
+    warmed, inner = [], policy.warm
+    policy.warm = lambda obs: (warmed.append(obs.copy()), inner(obs))[1]
+    return policy, warmed
+
+
+def test_a_rehearsal_that_cannot_end_warm_s_before_the_deadline_is_skipped(go2):
+    """warm_s beyond half the control period leaves no room: the loop never rehearses (and still runs the policy)."""
+    policy, warmed = counting_shipped_policy(go2)
+    _, probe = walk(go2, policy, warm_s=3e-3, rate_hz=200.0, duration=1.2)
+    assert sum(m == "WALK" and a is not None for _, m, _, a, _ in probe.ticks) > 20 and not warmed
 
 
 def test_a_policy_without_warm_is_never_run_twice(go2):
