@@ -9,6 +9,8 @@ a small MLP ([256, 128, 64], a teacher-sized actor) and the paper-size Transform
 3 layers, one token per joint). The loop runs the full WALK path (observation assembly, history, inference, action
 mapping, safety limits, HAL write) against the MuJoCo sim HAL in real time, with its physics thread at 200 Hz in the
 same process; then the same policies in lockstep (no physics thread), where compute is the runtime's own work.
+``--warm-ms`` sets the loop's rehearsal before each deadline (``LoopConfig.warm_s``, default 2 ms); a list such as
+``0,2`` with ``--repeats`` interleaves the runs, for an A/B on the same minutes of this shared machine.
 Tilt / joint-velocity / overrun faults are disabled here because a random policy makes the simulated robot
 flail: the benchmark counts missed deadlines instead of stopping at the first one.
 """
