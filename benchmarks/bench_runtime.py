@@ -54,8 +54,8 @@ def make_policies(desc, folder: Path) -> dict[str, Path]:
     return out
 
 
-def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True, warm_s: float = 2e-3
-             ) -> ControlLoop:
+def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True,
+             warm_s: float = LoopConfig.warm_s) -> ControlLoop:
     """``realtime=False``: lockstep sim, so physics runs between ticks on the loop's own thread (simulated time):
     the compute column is then the runtime's own work with nothing else running in the process."""
     policy = OnnxPolicy.load(policy_path, desc)
@@ -104,15 +104,18 @@ def _steal_cell(before: float | None) -> str:
     return "n/a" if before is None or after is None else f"{after - before:.0f}"
 
 
+def compute_and_jitter_ms(loop: ControlLoop, skip: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.asarray(loop.stats.compute[skip:]) * 1e3, np.asarray(loop.stats.late[skip:]) * 1e3
+
+
 def percentiles(loop: ControlLoop, skip: int) -> tuple[float, float, float, int]:
-    c, j = np.asarray(loop.stats.compute[skip:]) * 1e3, np.asarray(loop.stats.late[skip:]) * 1e3
+    c, j = compute_and_jitter_ms(loop, skip)
     return float(np.percentile(c, 50)), float(np.percentile(c, 99)), float(np.percentile(j, 99)), loop.stats.missed
 
 
 def row(name: str, loop: ControlLoop, skip: int, steal: str) -> str:
     st = loop.stats
-    c = np.asarray(st.compute[skip:]) * 1e3
-    j = np.asarray(st.late[skip:]) * 1e3
+    c, j = compute_and_jitter_ms(loop, skip)
     return (f"| {name} | {1 / loop.period:.0f} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 99):.3f} | "
             f"{c.max():.3f} | {np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {st.missed} "
             f"| {steal} |")
@@ -124,7 +127,7 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0, help="run length per policy at 50 Hz")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="run length per rate in the sweep (0: skip)")
     ap.add_argument("--only", choices=["mlp", "transformer"], help="benchmark one policy only")
-    ap.add_argument("--warm-ms", default="2",
+    ap.add_argument("--warm-ms", default=f"{LoopConfig.warm_s * 1e3:g}",
                     help="the loop's rehearsal before each deadline (LoopConfig.warm_s) in ms, 0 = off; a list "
                          "(0,2) runs each policy with each value in turn, for an A/B on the same minutes")
     ap.add_argument("--repeats", type=int, default=1, help="repeat the real-time rows (interleaved); medians follow")
@@ -167,7 +170,7 @@ def main() -> None:
         print("|---|---|---|---|---|---|")
         for name, path in policies.items():
             loop = run_loop(desc, path, args.seconds, 50.0, realtime=False, warm_s=warms[-1] * 1e-3)
-            c = np.asarray(loop.stats.compute[WARMUP_TICKS:]) * 1e3
+            c, _ = compute_and_jitter_ms(loop, WARMUP_TICKS)
             print(f"| {name} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 90):.3f} | "
                   f"{np.percentile(c, 99):.3f} | {c.max():.3f} |", flush=True)
         if args.sweep_seconds > 0:

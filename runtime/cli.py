@@ -53,9 +53,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="stale-state watchdog in ms (default: 100 for go2, 250 for sim)")
     p.add_argument("--overrun-ms", type=float,
                    help="loop-overrun watchdog: DAMP when a tick starts this late (default: 50 for go2, 250 for sim)")
-    p.add_argument("--warm-ms", type=float, default=2.0,
+    p.add_argument("--warm-ms", type=float, default=LoopConfig.warm_s * 1e3,
                    help="in WALK, rehearse the tick (policy included, results discarded) to end this long before "
-                        "each deadline, so the tick starts with warm caches (default 2; 0: off)")
+                        f"each deadline, so the tick starts with warm caches (default {LoopConfig.warm_s * 1e3:g}; "
+                        "0: off)")
     sim = p.add_argument_group("sim backend")
     sim.add_argument("--model", choices=["builtin", "menagerie"], default="builtin",
                      help="MuJoCo model: built from the description, or MuJoCo Menagerie's")

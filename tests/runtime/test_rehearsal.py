@@ -25,6 +25,11 @@ class CommandProbe:
         self.events.append((t, kind, detail))
 
 
+def walk_ticks_of(probe: CommandProbe) -> int:
+    """Ticks that ran the policy."""
+    return sum(m == "WALK" and a is not None for _, m, _, a, _ in probe.ticks)
+
+
 def walk(desc, policy, warm_s: float, rate_hz: float = 50.0, duration: float = 3.0):
     hal, loop, _ = lockstep_loop(desc, policy, duration=duration, operator=FixedCommand((0.5, 0.0, 0.0)),
                                  passive_s=0.2, stand_s=0.5, walk_after_s=0.1, warm_s=warm_s, rate_hz=rate_hz)
@@ -46,7 +51,7 @@ def test_rehearsal_runs_once_per_walk_tick_and_changes_no_command(go2):
         loop, probe = walk(go2, policy, warm_s)
         runs[warm_s] = (loop, probe, warmed)
     (cold, cold_probe, cold_warmed), (warm, warm_probe, warm_warmed) = runs[0.0], runs[1e-3]
-    walk_ticks = sum(m == "WALK" and a is not None for _, m, _, a, _ in warm_probe.ticks)
+    walk_ticks = walk_ticks_of(warm_probe)
     assert walk_ticks > 100 and not cold_warmed
     assert len(warm_warmed) == walk_ticks  # before every deadline that follows a WALK tick (the last: the stop)
     assert cold.fault is None and warm.fault is None
@@ -70,7 +75,7 @@ def test_a_rehearsal_that_cannot_end_warm_s_before_the_deadline_is_skipped(go2):
     """warm_s beyond half the control period leaves no room: the loop never rehearses (and still runs the policy)."""
     policy, warmed = counting_shipped_policy(go2)
     _, probe = walk(go2, policy, warm_s=3e-3, rate_hz=200.0, duration=1.2)
-    assert sum(m == "WALK" and a is not None for _, m, _, a, _ in probe.ticks) > 20 and not warmed
+    assert walk_ticks_of(probe) > 20 and not warmed
 
 
 def test_a_policy_without_warm_is_never_run_twice(go2):
@@ -81,7 +86,7 @@ def test_a_policy_without_warm_is_never_run_twice(go2):
     policy = StubPolicy(go2, lambda obs, k: a0)
     loop, probe = walk(go2, policy, warm_s=1e-3)
     assert loop.fault is None
-    assert policy.calls == sum(m == "WALK" and a is not None for _, m, _, a, _ in probe.ticks) > 100
+    assert policy.calls == walk_ticks_of(probe) > 100
 
 
 @pytest.mark.parametrize("field", ["q", "dq", "quat", "gyro"])
