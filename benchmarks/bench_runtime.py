@@ -59,7 +59,8 @@ def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: boo
     """``realtime=False``: lockstep sim, so physics runs between ticks on the loop's own thread (simulated time):
     the compute column is then the runtime's own work with nothing else running in the process."""
     policy = OnnxPolicy.load(policy_path, desc)
-    safety = SafetyConfig(max_tilt_deg=180.0, velocity_fraction=1e9, overrun_s=float("inf"), stale_state_s=1.0)
+    # the widest settings SafetyConfig accepts: a benchmark measures timing, it should not end in DAMP
+    safety = SafetyConfig(max_tilt_deg=90.0, velocity_fraction=10.0, overrun_s=10.0, stale_state_s=1.0)
     cfg = LoopConfig(rate_hz=rate, duration_s=seconds, passive_s=0.0, stand_s=0.2, walk_after_s=0.0, safety=safety,
                      warm_s=warm_s)
     hal = SimHal(desc, realtime=realtime)

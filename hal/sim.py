@@ -140,11 +140,20 @@ class SimHal(HardwareInterface):
         self._viewer = None
         self._t0 = 0.0
         self.clock = SimClock(self) if not realtime else None
+        self._stats = {"states": 0, "frozen_states": 0, "commands": 0, "behind_resyncs": 0}
 
     @property
     def info(self) -> HalInfo:
         return HalInfo(name=f"sim:{self.desc.name}", joint_names=self.desc.joint_names,
                        state_rate_hz=1.0 / self.robot.dt, notes={"realtime": self.realtime})
+
+    @property
+    def stats(self) -> dict:
+        """Counters, like the robot backends' (recorded on ``/unilegs/hal``): states published (one per physics
+        step), states held back (``freeze_state``), commands accepted, resynchronisations of a physics thread that fell
+        more than 0.1 s behind real time."""
+        with self._lock:
+            return dict(self._stats)
 
     # ---- lifecycle ----------------------------------------------------------------------------------------------
     def open(self) -> None:
@@ -174,6 +183,7 @@ class SimHal(HardwareInterface):
             raise HalError("non-finite joint command refused; motors damped")
         with self._lock:
             self.robot.command = cmd
+            self._stats["commands"] += 1
 
     def damp(self) -> None:
         with self._lock:
@@ -200,7 +210,9 @@ class SimHal(HardwareInterface):
     def _publish(self) -> None:
         """Snapshot the state for ``read()`` (under the lock held by the caller or not needed in lockstep)."""
         if self.faults.freeze_state:
+            self._stats["frozen_states"] += 1
             return
+        self._stats["states"] += 1
         self._seq += 1
         stamp = None if not self.realtime else self._t0 + self.robot.time
         state = self.robot.state(self._seq, stamp)
@@ -231,6 +243,7 @@ class SimHal(HardwareInterface):
                 time.sleep(delay)
             elif delay < -0.1:  # fell far behind (debugger, suspend): resynchronise instead of racing
                 next_t = time.monotonic()
+                self._stats["behind_resyncs"] += 1
 
     # ---- viewer ---------------------------------------------------------------------------------------------------
     def _open_viewer(self) -> None:

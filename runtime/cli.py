@@ -11,14 +11,17 @@ Order of operations: load the robot description -> load and check the policy aga
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 from importlib import resources
 from pathlib import Path
 
 from unilegs.contract import ContractError
 from unilegs.hal.base import HalError
 from unilegs.robot import DescriptionError, load_robot
-from unilegs.runtime.loop import ControlLoop, LoopConfig, StartupError
+from unilegs.checks import number
+from unilegs.runtime.loop import MAX_RATE_HZ, ControlLoop, LoopConfig, StartupError
 from unilegs.runtime.operator import (
     CombinedInput, FixedCommand, Go2RemoteInput, KeyboardCommand, ZenohCommand, parse_cmd,
 )
@@ -33,9 +36,16 @@ def shipped_policy(robot: str) -> Path | None:
     return Path(str(p)) if p.is_file() else None
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with a one-line error (``prog: message (see --help)``, exit 2) instead of the usage block."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="unilegs-run", description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = OneLineParser(prog="unilegs-run", description=__doc__.split("\n\n")[0],
+                      formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--hal", choices=["sim", "go2", "can"], default="sim", help="hardware backend (default: sim)")
     p.add_argument("--robot", default="go2", help="robot description name or .toml path (default: go2)")
     p.add_argument("--policy", help="exported ONNX policy (default: the shipped student for the robot, if any)")
@@ -68,9 +78,29 @@ def build_parser() -> argparse.ArgumentParser:
     go2.add_argument("--key-prefix", default="", help="zenoh-bridge-dds scope, e.g. go2 -> go2/rt/lowstate")
     go2.add_argument("--port", type=int, default=7447, help="loopback port of the default endpoint (default 7447)")
     go2.add_argument("--zenoh-config", help="zenoh JSON5 config file (TLS, access control); flags apply over it")
+    go2.add_argument("--max-state-age-ms", type=float,
+                     help="link supervision: DAMP when LowState stays older than this, estimated from the robot's "
+                          "tick against the local clock (default: 2 control periods, 40 ms at 50 Hz)")
     can = p.add_argument_group("can backend (MIT-mode motors)")
     can.add_argument("--can-config", help="TOML: interface, channel, rate_hz, [defaults], [motors.<joint>] id = ...")
     return p
+
+
+def check_numbers(args: argparse.Namespace, rate_hz: float) -> None:
+    """Every numeric flag finite and in its range, with a one-line ``ValueError`` naming the flag (before any HAL
+    opens). ``rate_hz`` is the rate the loop will run at (``--rate`` or the policy's)."""
+    period_ms = 1e3 / number("--rate", rate_hz, 0.0, MAX_RATE_HZ, lo_open=True, unit="Hz")
+    if args.duration is not None:
+        number("--duration", args.duration, 0.0, 1e7, lo_open=True, unit="s")
+    number("--max-tilt", args.max_tilt, 0.0, 90.0, lo_open=True, unit="deg")
+    # a stale limit under one period would fault on every tick: the state only needs to be fresh once per tick
+    for flag, value in (("--stale-ms", args.stale_ms), ("--overrun-ms", args.overrun_ms),
+                        ("--max-state-age-ms", args.max_state_age_ms)):
+        if value is not None:
+            number(flag, value, period_ms if flag == "--stale-ms" else 0.0, 10_000.0,
+                   lo_open=flag != "--stale-ms", unit="ms")
+    number("--warm-ms", args.warm_ms, 0.0, 0.5 * period_ms, unit="ms (at most half a control period)")
+    number("--port", args.port, 1, 65535, integer=True)
 
 
 def make_hal(args: argparse.Namespace, desc):
@@ -91,12 +121,16 @@ def make_hal(args: argparse.Namespace, desc):
 
         return SimHal(desc, model=args.model, realtime=not args.lockstep, viewer=args.viewer)
     from unilegs.hal.go2.backend import Go2Hal
-    from unilegs.hal.go2.transport import ZenohOptions
+    from unilegs.hal.go2.transport import ZenohOptions, link_warning
 
     opts = ZenohOptions(connect=tuple(args.connect) or None, listen=tuple(args.listen) or None,
                         prefix=args.key_prefix or None, config_file=args.zenoh_config, port=args.port)
     stale = (args.stale_ms if args.stale_ms is not None else 100.0) / 1e3
-    return Go2Hal(list(desc.joint_names), opts, damp_kd=desc.damp_kd, state_timeout_s=stale)
+    age = args.max_state_age_ms / 1e3 if args.max_state_age_ms is not None else 2.0 / args.rate_hz
+    warning = link_warning(opts)
+    if warning:
+        print(f"unilegs-run: WARNING: {warning}", file=sys.stderr)
+    return Go2Hal(list(desc.joint_names), opts, damp_kd=desc.damp_kd, state_timeout_s=stale, max_state_age_s=age)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -124,42 +158,80 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_REFUSED
         print(f"unilegs-run: policy {policy_path} ({policy.meta.get('robot')}, {policy.obs_size} obs)")
 
+    args.rate_hz = args.rate if args.rate is not None else (
+        policy.meta["control_hz"] if policy is not None else desc.control_hz)
     try:
+        check_numbers(args, args.rate_hz)
+        # A simulated robot stalls with the process that runs it, so the sim defaults only catch real hangs; on a
+        # robot the tight defaults apply (the go2 backend keeps republishing the last target at 500 Hz in between).
+        stale_ms = args.stale_ms if args.stale_ms is not None else (250.0 if args.hal == "sim" else 100.0)
+        overrun_ms = args.overrun_ms if args.overrun_ms is not None else (250.0 if args.hal == "sim" else 50.0)
+        safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=stale_ms / 1e3, overrun_s=overrun_ms / 1e3)
+        config = LoopConfig(rate_hz=args.rate, duration_s=args.duration,
+                            auto=not (args.manual or args.hal != "sim"), safety=safety, warm_s=args.warm_ms / 1e3)
         hal = make_hal(args, desc)
-    except (DescriptionError, ValueError) as e:
+    except (DescriptionError, ValueError, HalError) as e:
         print(f"unilegs-run: {e}", file=sys.stderr)
         return EXIT_USAGE
-    # A simulated robot stalls with the process that runs it, so the sim defaults only catch real hangs; on a robot
-    # the tight defaults apply (the go2 backend keeps republishing the last target at 500 Hz in between).
-    stale_ms = args.stale_ms if args.stale_ms is not None else (250.0 if args.hal == "sim" else 100.0)
-    overrun_ms = args.overrun_ms if args.overrun_ms is not None else (250.0 if args.hal == "sim" else 50.0)
-    safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=stale_ms / 1e3, overrun_s=overrun_ms / 1e3)
-    config = LoopConfig(rate_hz=args.rate, duration_s=args.duration, auto=not (args.manual or args.hal != "sim"),
-                        safety=safety, warm_s=args.warm_ms / 1e3)
     recorder = None
+    if args.record:  # before the HAL opens: an unwritable path is a usage error, not a run that records nothing
+        from unilegs.runtime.telemetry import McapRecorder
+
+        try:
+            recorder = McapRecorder(args.record, {"robot": desc.name, "hal": args.hal,
+                                                  "policy": str(policy_path or "")})
+        except OSError as e:
+            print(f"unilegs-run: cannot record to {args.record}: "
+                  f"{e.strerror + (f' ({e.filename})' if e.filename else '') if e.strerror else e}", file=sys.stderr)
+            hal.close()
+            return EXIT_USAGE
+    stop = {"reason": "Ctrl-C", "loop": None}
+    previous = _on_sigterm(stop)
     try:
-        hal.open()
-    except Exception as e:  # HalError with the key it waited for and how to start the other end
-        print(f"unilegs-run: cannot open the {args.hal} backend: {e}", file=sys.stderr)
-        hal.close()
+        return _run(args, desc, policy, velocity, hal, recorder, config, stop)
+    except KeyboardInterrupt:  # Ctrl-C / SIGTERM before the loop started (the HAL is closed, motors damped)
+        print(f"unilegs-run: stopped by {stop['reason']} before the control loop started", file=sys.stderr)
         return EXIT_REFUSED
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _on_sigterm(stop: dict):
+    """SIGTERM is handled like Ctrl-C: the loop damps, prints its summary and closes the recording. Returns the
+    previous handler (None off the main thread, where signals cannot be handled)."""
+    def handler(signum, frame):
+        stop["reason"] = "SIGTERM"
+        if stop["loop"] is not None:
+            stop["loop"].stop_reason = "SIGTERM"
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, handler)
+
+
+def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
     sources = [FixedCommand(velocity)]
-    clock = getattr(hal, "clock", None)
+    loop = None
     try:
+        try:
+            hal.open()
+        except Exception as e:  # HalError with the key it waited for and how to start the other end
+            print(f"unilegs-run: cannot open the {args.hal} backend: {e}", file=sys.stderr)
+            return EXIT_REFUSED
+        clock = getattr(hal, "clock", None)
         if args.keyboard:
             sources.insert(0, KeyboardCommand(desc.command_ranges))
         if args.zenoh_cmd:
             from unilegs.runtime.clock import RealClock
 
-            sources.insert(0, ZenohCommand((clock or RealClock()).now, timeout_s=safety.command_timeout_s))
+            sources.insert(0, ZenohCommand((clock or RealClock()).now, timeout_s=config.safety.command_timeout_s))
         if args.hal == "go2":
             sources.insert(0, Go2RemoteInput(hal, desc.command_ranges))  # the wireless remote in LowState
-        if args.record:
-            from unilegs.runtime.telemetry import McapRecorder
-
-            recorder = McapRecorder(args.record, {"robot": desc.name, "hal": args.hal,
-                                                  "policy": str(policy_path or "")})
         loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, recorder)
+        loop.stop_reason = stop["reason"]
+        stop["loop"] = loop
         stats = loop.run()
     except (StartupError, HalError) as e:  # refused before any motor was enabled (no state, stale, lowcmd owner)
         print(f"unilegs-run: {e}", file=sys.stderr)

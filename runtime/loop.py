@@ -18,17 +18,22 @@ from __future__ import annotations
 
 import enum
 import gc
+import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from unilegs.checks import number
 from unilegs.contract import ActionMapping, ObservationHistory, ObservationLayout, observation_frame
 from unilegs.hal.base import HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.robot import RobotDescription
 from unilegs.runtime.operator import DAMP, QUIT, STAND, WALK, FixedCommand, OperatorInput
 from unilegs.runtime.safety import Fault, SafetyConfig, SafetyFilter
-from unilegs.runtime.telemetry import McapRecorder, RunStats
+from unilegs.runtime.telemetry import McapRecorder, RunStats, hal_record
+
+HAL_COUNTERS_S = 1.0
+"""How often the backend's counters are recorded (``/unilegs/hal``)."""
 
 
 class Mode(enum.Enum):
@@ -63,6 +68,25 @@ class LoopConfig:
     """In WALK, rehearse the tick's work so that it ends this long before each deadline (0: off); see
     ``ControlLoop._rehearse``."""
     safety: SafetyConfig = field(default_factory=SafetyConfig)
+
+    def __post_init__(self) -> None:
+        # a rate of 0 / nan / inf or a nan duration once ran at the wrong rate or hung the loop
+        if self.rate_hz is not None:
+            number("rate_hz", self.rate_hz, 0.0, MAX_RATE_HZ, lo_open=True, unit="Hz")
+        if self.duration_s is not None:
+            number("duration_s", self.duration_s, 0.0, 1e7, lo_open=True, unit="s")
+        for name in ("passive_s", "walk_after_s"):
+            number(name, getattr(self, name), 0.0, 3600.0, unit="s")
+        number("stand_s", self.stand_s, 0.0, 60.0, lo_open=True, unit="s")
+        number("passive_kd", self.passive_kd, 0.0, 100.0)
+        number("startup_timeout_s", self.startup_timeout_s, 0.0, 600.0, lo_open=True, unit="s")
+        if self.exit_after_damp_s is not None:
+            number("exit_after_damp_s", self.exit_after_damp_s, 0.0, 3600.0, unit="s")
+        number("warm_s", self.warm_s, 0.0, 0.1, unit="s")
+
+
+MAX_RATE_HZ = 1000.0
+"""Highest control rate accepted (the Go2 takes LowCmd at 500 Hz, a CAN bus of 12 motors tops out near 300 Hz)."""
 
 
 class StartupError(RuntimeError):
@@ -106,6 +130,7 @@ class ControlLoop:
         self._limit_logged: dict[str, float] = {}
         self._walk_started, self._walk_state = False, None
         self._warm_cmd, self._rehearse_s = np.zeros(3), 0.0
+        self.stop_reason = "Ctrl-C"  # what a KeyboardInterrupt means (the CLI maps SIGTERM onto it)
 
     # ---- mode changes ---------------------------------------------------------------------------------------------
     def _enter(self, mode: Mode, now: float, state: RobotState | None = None) -> None:
@@ -163,9 +188,10 @@ class ControlLoop:
         gc.freeze()  # everything allocated so far is permanent: later collections stay short
         deadline = self.clock.now()
         t_stop = None if self.cfg.duration_s is None else deadline + self.cfg.duration_s
+        next_counters = deadline
         try:
             while not self._quit:
-                self._wait(deadline)
+                self._wait(deadline if t_stop is None else min(deadline, t_stop))
                 now = self.clock.now()
                 if t_stop is not None and now >= t_stop - 1e-9:
                     break
@@ -177,17 +203,43 @@ class ControlLoop:
                 self._tick(now, late)
                 compute = time.perf_counter() - t0
                 self.stats.compute.append(compute)
-                deadline += self.period
-                if self.clock.now() > deadline:
-                    self.stats.missed += 1
+                deadline = self._next_deadline(deadline)
+                if now >= next_counters:
+                    self._hal_counters(now)
+                    next_counters = now + HAL_COUNTERS_S
         except KeyboardInterrupt:
-            self.stats.notes.append("stopped by Ctrl-C")
+            self.stats.notes.append(f"stopped by {self.stop_reason}")
         finally:
             now = self.clock.now()
             if self.mode is not Mode.DAMP:
                 self._enter(Mode.DAMP, now)
             self.stats.end = now
+            self._hal_counters(now)
         return self.stats
+
+    def _next_deadline(self, deadline: float) -> float:
+        """The next deadline on the fixed grid. After a miss, the next grid point still ahead: a late tick is not
+        followed by a burst of catch-up ticks (an overrun once fired 17 within 1 ms), and the phase is kept."""
+        deadline += self.period
+        now = self.clock.now()
+        if now > deadline:
+            self.stats.missed += 1
+            skip = math.ceil((now - deadline) / self.period)
+            self.stats.skipped += skip
+            deadline += skip * self.period
+        return deadline
+
+    def _hal_counters(self, now: float) -> None:
+        """The backend's counters (bad frames, repeated ticks, ...): into the recording at 1 Hz and the summary."""
+        try:
+            counters = getattr(self.hal, "stats", None)
+            if not isinstance(counters, dict):
+                return
+            self.stats.hal_counters = hal_record(counters)
+            if self.recorder:
+                self.recorder.hal_counters(now, self.hal.info.name, counters)
+        except Exception as e:  # noqa: BLE001  evidence must never stop the loop
+            self.stats.hal_counters = {"counters": {}, "last_fault": f"counters unavailable: {e!r}"}
 
     def _wait(self, deadline: float) -> None:
         """Sleep to the deadline; in WALK, rehearse first, early enough to end ``warm_s`` before it."""

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from unilegs.checks import number
 from unilegs.contract import MAX_TARGET_STEP, projected_gravity
 from unilegs.hal.base import RobotState
 from unilegs.robot import RobotDescription
@@ -42,6 +43,19 @@ class SafetyConfig:
     last target in between (Go2: 500 Hz), so a single late tick is not dangerous; a loop that stalls for several is."""
     command_timeout_s: float = 0.5
     """A streamed velocity command older than this is replaced by zero."""
+
+    def __post_init__(self) -> None:
+        # every threshold finite and in a stated range: a NaN compares false with everything and would switch its
+        # check off (``--max-tilt nan`` once let a frozen state run on), a tilt over 90 deg means upside down
+        number("joint_margin", self.joint_margin, 0.0, 0.5, unit="rad")
+        number("max_target_step", self.max_target_step, 0.0, 10.0, lo_open=True, unit="rad")
+        number("torque_fraction", self.torque_fraction, 0.0, 1.0, lo_open=True)
+        number("velocity_fraction", self.velocity_fraction, 0.0, 10.0, lo_open=True)
+        number("max_tilt_deg", self.max_tilt_deg, 0.0, 90.0, lo_open=True, unit="deg")
+        number("stale_state_s", self.stale_state_s, 0.0, 10.0, lo_open=True, unit="s")
+        if self.overrun_s is not None:
+            number("overrun_s", self.overrun_s, 0.0, 10.0, lo_open=True, unit="s")
+        number("command_timeout_s", self.command_timeout_s, 0.0, 60.0, lo_open=True, unit="s")
 
 
 @dataclass

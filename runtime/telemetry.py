@@ -5,9 +5,14 @@ lines of Python (``mcap.reader``). Channels:
 
 * ``/unilegs/tick``: per control tick — mode, state (q, dq, tau_est, quat, gyro), the velocity command, the action,
   the joint targets and gains sent, compute and wake-up lateness;
-* ``/unilegs/event``: state transitions, faults, safety limits acting, notes.
+* ``/unilegs/event``: state transitions, faults, safety limits acting, notes;
+* ``/unilegs/hal``: the backend's own counters (frames, rejected frames by reason, repeated ticks, published
+  commands, foreign commands, faults), once a second.
 
-Writing happens on a background thread fed by a queue, so recording never stalls the control loop.
+Writing happens on a background thread fed by a queue, so recording never stalls the control loop. That thread
+closes the chunk in progress and flushes the file every ``flush_s`` (0.5 s): a process killed outright (``kill -9``,
+power) leaves a readable file that misses at most the last ``flush_s`` of the run (read it with
+``mcap.stream_reader.StreamReader``; the summary section is only written by ``close()``).
 """
 
 from __future__ import annotations
@@ -15,6 +20,8 @@ from __future__ import annotations
 import json
 import queue
 import threading
+import time
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -29,27 +36,40 @@ TICK_SCHEMA = {
 }
 EVENT_SCHEMA = {"type": "object", "title": "unilegs.Event",
                 "properties": {"t": {"type": "number"}, "kind": {"type": "string"}, "detail": {"type": "string"}}}
+HAL_SCHEMA = {"type": "object", "title": "unilegs.HalCounters",
+              "properties": {"t": {"type": "number"}, "hal": {"type": "string"},
+                             "counters": {"type": "object", "additionalProperties": {"type": "number"}},
+                             "last_fault": {"type": "string"}}}
+FLUSH_S = 0.5
 
 
 class McapRecorder:
     """Append-only MCAP writer running on its own thread."""
 
-    def __init__(self, path: str | Path, metadata: dict[str, str] | None = None) -> None:
+    def __init__(self, path: str | Path, metadata: dict[str, str] | None = None, flush_s: float = FLUSH_S) -> None:
         from mcap.writer import Writer
 
         self.path = Path(path)
+        if self.path.is_dir():
+            raise OSError(f"--record {self.path} is a directory; give a file path such as {self.path / 'run.mcap'}")
+        for parent in self.path.parents:  # mkdir's own error for a file in the way is "File exists"
+            if parent.exists() and not parent.is_dir():
+                raise OSError(f"{parent} is not a directory")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
         self._writer = Writer(self._file)
         self._writer.start(profile="", library="unilegs")
+        self.flush_s = flush_s
         ids = {}
-        for topic, schema in (("/unilegs/tick", TICK_SCHEMA), ("/unilegs/event", EVENT_SCHEMA)):
+        for topic, schema in (("/unilegs/tick", TICK_SCHEMA), ("/unilegs/event", EVENT_SCHEMA),
+                              ("/unilegs/hal", HAL_SCHEMA)):
             sid = self._writer.register_schema(name=schema["title"], encoding="jsonschema",
                                                data=json.dumps(schema).encode())
             ids[topic] = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
         self._ids = ids
         if metadata:
             self._writer.add_metadata("unilegs.run", {k: str(v) for k, v in metadata.items()})
+        self._writer.flush()  # header, schemas and channels on disk before the first tick
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._drain, daemon=True, name="unilegs-mcap")
         self._thread.start()
@@ -60,21 +80,48 @@ class McapRecorder:
     def event(self, t: float, kind: str, detail: str) -> None:
         self._queue.put(("/unilegs/event", t, {"t": t, "kind": kind, "detail": detail}))
 
+    def hal_counters(self, t: float, hal: str, counters: dict) -> None:
+        """The backend's counters (numbers only; a list such as ``faults`` is sent as its length)."""
+        self._queue.put(("/unilegs/hal", t, {"t": t, "hal": hal, **hal_record(counters)}))
+
     def _drain(self) -> None:
+        next_flush = time.monotonic() + self.flush_s
         while True:
-            item = self._queue.get()
+            try:
+                item = self._queue.get(timeout=max(next_flush - time.monotonic(), 0.0))
+            except queue.Empty:
+                item = ()
             if item is None:
                 return
-            topic, t, record = item
-            data = json.dumps(record, default=_jsonable).encode()
-            ns = int(max(t, 0.0) * 1e9)
-            self._writer.add_message(self._ids[topic], log_time=ns, data=data, publish_time=ns)
+            if item:
+                topic, t, record = item
+                data = json.dumps(record, default=_jsonable).encode()
+                ns = int(max(t, 0.0) * 1e9)
+                self._writer.add_message(self._ids[topic], log_time=ns, data=data, publish_time=ns)
+            if time.monotonic() >= next_flush:  # a chunk per flush_s: kill -9 loses at most that much
+                self._writer.flush()
+                next_flush = time.monotonic() + self.flush_s
 
     def close(self) -> None:
         self._queue.put(None)
         self._thread.join(timeout=10.0)
         self._writer.finish()
         self._file.close()
+
+
+def hal_record(counters: dict) -> dict:
+    """``{"counters": {name: number}, "last_fault": str}`` from a HAL's ``stats`` dict."""
+    out, last = {}, ""
+    for k, v in counters.items():
+        if isinstance(v, bool):
+            out[k] = int(v)
+        elif isinstance(v, int | float):
+            out[k] = v
+        elif isinstance(v, list | tuple):
+            out[k] = len(v)
+            if k == "faults" and v:
+                last = str(v[-1])
+    return {"counters": out, "last_fault": last}
 
 
 def _jsonable(x: object) -> object:
@@ -85,39 +132,109 @@ def _jsonable(x: object) -> object:
     raise TypeError(type(x))
 
 
+class Samples:
+    """A run's timing samples in bounded memory: the last ``capacity`` values (a preallocated ring), and the count and
+    maximum of all of them. Why: a list per tick grew RSS ~12 MB/hour. 65,536 samples are 22 minutes at 50 Hz, so
+    percentiles cover the whole of any shorter run and the most recent 22 minutes of a longer one (the summary says
+    which). ``len`` is the count of every sample; indexing and slicing address the retained ones, oldest first."""
+
+    def __init__(self, capacity: int = 65536) -> None:
+        self._buf = np.full(capacity, np.nan)  # written now so its pages are resident: RSS does not creep later
+        self.count, self.max = 0, float("nan")
+
+    def append(self, value: float) -> None:
+        self._buf[self.count % len(self._buf)] = value
+        self.count += 1
+        if not value <= self.max:  # also replaces the initial NaN
+            self.max = value
+
+    def values(self) -> np.ndarray:
+        """The retained samples, oldest first (a copy)."""
+        n, cap = self.count, len(self._buf)
+        if n <= cap:
+            return self._buf[:n].copy()
+        i = n % cap
+        return np.concatenate([self._buf[i:], self._buf[:i]])
+
+    @property
+    def retained(self) -> int:
+        return min(self.count, len(self._buf))
+
+    def __len__(self) -> int:
+        return self.count
+
+    def __getitem__(self, index):
+        return self.values()[index]
+
+
+BOUNDED_EVENTS = 1000
+"""Transitions, faults and notes kept for the summary; later ones are counted, not stored."""
+
+
+class _Bounded(deque):
+    """A list that keeps its first ``BOUNDED_EVENTS`` items and counts the rest (a fault repeating every tick)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.dropped = 0
+
+    def append(self, item) -> None:
+        if len(self) >= BOUNDED_EVENTS:
+            self.dropped += 1
+        else:
+            super().append(item)
+
+
 @dataclass
 class RunStats:
-    """Timing and event counts of one run, summarised at exit."""
+    """Timing and event counts of one run, summarised at exit (memory stays bounded however long it runs)."""
 
     period: float
-    compute: list[float] = field(default_factory=list)
-    late: list[float] = field(default_factory=list)
+    compute: Samples = field(default_factory=Samples)
+    late: Samples = field(default_factory=Samples)
     missed: int = 0
-    transitions: list[tuple[float, str, str]] = field(default_factory=list)
-    faults: list[tuple[float, str]] = field(default_factory=list)
-    notes: list[str] = field(default_factory=list)
+    skipped: int = 0
+    """Deadlines given up after a miss: the loop resynchronises to the next one instead of bursting to catch up."""
+    transitions: _Bounded = field(default_factory=_Bounded)
+    faults: _Bounded = field(default_factory=_Bounded)
+    notes: _Bounded = field(default_factory=_Bounded)
+    hal_counters: dict = field(default_factory=dict)
+    """The backend's last counters (``hal_record`` form), for the summary."""
     start: float = 0.0
     end: float = 0.0
 
-    def percentiles(self, values: list[float]) -> tuple[float, float, float]:
-        if not values:
+    def percentiles(self, values: Samples | list[float]) -> tuple[float, float, float]:
+        if not len(values):
             return (float("nan"),) * 3
+        if isinstance(values, Samples):
+            a = values.values() * 1e3
+            return float(np.percentile(a, 50)), float(np.percentile(a, 99)), values.max * 1e3
         a = np.asarray(values) * 1e3
         return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.max())
 
     def summary(self, safety_counts: dict | None = None) -> str:
         c50, c99, cmax = self.percentiles(self.compute)
         j50, j99, jmax = self.percentiles(self.late)
+        window = "" if self.compute.retained == self.compute.count else f" (p50/p99: last {self.compute.retained} ticks)"
+        faults = "; ".join(f"{d} @{t:.2f}s" for t, d in self.faults) or "none"
+        if self.faults.dropped:
+            faults += f" (+{self.faults.dropped} more)"
         lines = [
             "unilegs-run summary",
-            f"  duration        {self.end - self.start:.2f} s, {len(self.compute)} ticks at {1 / self.period:.0f} Hz",
+            f"  duration        {self.end - self.start:.2f} s, {len(self.compute)} ticks at {1 / self.period:.0f} Hz"
+            + window,
             f"  loop compute    p50 {c50:.3f} ms   p99 {c99:.3f} ms   max {cmax:.3f} ms",
             f"  period jitter   p50 {j50:.3f} ms   p99 {j99:.3f} ms   max {jmax:.3f} ms",
-            f"  missed deadlines {self.missed}",
+            f"  missed deadlines {self.missed}" + (f" ({self.skipped} ticks skipped to resynchronise)"
+                                                   if self.skipped else ""),
             "  transitions     " + (", ".join(f"{a}->{b} @{t:.2f}s" for t, a, b in self.transitions) or "none"),
-            "  faults          " + ("; ".join(f"{d} @{t:.2f}s" for t, d in self.faults) or "none"),
+            "  faults          " + faults,
         ]
         if safety_counts:
             lines.append("  safety limits   " + ", ".join(f"{k} x{v}" for k, v in sorted(safety_counts.items())))
+        if self.hal_counters:
+            c = self.hal_counters
+            lines.append("  hal counters    " + ", ".join(f"{k} {v}" for k, v in c["counters"].items())
+                         + (f"; last fault: {c['last_fault']}" if c.get("last_fault") else ""))
         lines += [f"  note            {n}" for n in self.notes]
         return "\n".join(lines)

@@ -21,7 +21,8 @@ def test_real_time_loop_holds_its_rate(go2):
     wall = time.monotonic() - t0
     hal.close()
     assert loop.fault is None, loop.fault
-    assert abs(len(stats.compute) - 150) <= 1  # absolute deadlines: late ticks are caught up, never dropped
+    # absolute deadlines: no drift; a tick given up after a missed deadline (resynchronisation) is counted as skipped
+    assert abs(len(stats.compute) + stats.skipped - 150) <= 1
     assert 2.95 < wall < 3.5
     assert abs((stats.end - stats.start) - 3.0) < 0.05
     # simulated time followed wall time (the physics thread runs in real time)

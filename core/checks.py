@@ -1,0 +1,51 @@
+"""Range checks for numbers that come from users (CLI flags, TOML configs): one line naming the value and its range.
+
+Why: a NaN compares false with everything, so ``if late > limit`` never fires and a watchdog configured with
+``nan`` is silently off; an infinite or negative rate hangs a loop. Every such number passes through ``number``
+before anything is opened.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterable
+
+
+def number(name: str, value: object, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
+           unit: str = "", integer: bool = False) -> float:
+    """``value`` as a float if it is a finite number in [lo, hi] (``(lo, hi]`` with ``lo_open``), else ``ValueError``
+    with one line: ``--rate must be a finite number in (0, 1000] Hz, got nan``."""
+    ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+    if ok and integer:
+        ok = float(value).is_integer()
+    if ok:
+        v = float(value)
+        ok = (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
+    if not ok:
+        raise ValueError(f"{name} must be a finite {'integer' if integer else 'number'}"
+                         f"{_describe(lo, hi, lo_open)}{' ' + unit if unit else ''}, got {value!r}")
+    return float(value)
+
+
+def _describe(lo: float | None, hi: float | None, lo_open: bool) -> str:
+    if lo is None and hi is None:
+        return ""
+    if hi is None:
+        return f" {'>' if lo_open else '>='} {lo:g}"
+    if lo is None:
+        return f" <= {hi:g}"
+    return f" in {'(' if lo_open else '['}{lo:g}, {hi:g}]"
+
+
+def unknown_keys(where: str, keys: Iterable[str], known: Iterable[str]) -> str | None:
+    """A one-line refusal naming every key not in ``known`` (with a did-you-mean), or None when all are known."""
+    known = sorted(set(known))
+    bad = [k for k in keys if k not in known]
+    if not bad:
+        return None
+    parts = []
+    for k in bad:
+        close = difflib.get_close_matches(k, known, n=1, cutoff=0.6)
+        parts.append(f"{k!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+    return f"unknown key{'s' if len(bad) > 1 else ''} in {where or 'top level'}: {', '.join(parts)}; known: {', '.join(known)}"
