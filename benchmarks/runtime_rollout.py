@@ -2,10 +2,13 @@
 
     python benchmarks/runtime_rollout.py models/teachers/go2/teacher_go2.onnx [--robot go2] [--seconds 20]
     python benchmarks/runtime_rollout.py POLICY.onnx --from-spawn    # WALK starts like a training episode
+    python benchmarks/runtime_rollout.py wrapped.onnx --cmd 0.5,0,0 --seconds 10 --model menagerie
 
 This is the sim-to-sim check the env evaluation cannot give: the policy goes through the runtime's whole path
 (PASSIVE -> STAND -> WALK, observation assembly, safety limits, watchdogs) exactly as `unilegs-run` runs it. Per
 command it prints the distance walked, the mean velocity over the WALK phase, the first fault and the limit counts.
+"Heading frame" is the trunk's world velocity rotated by its yaw only, sampled every tick of WALK and averaged: the
+speed along where the robot points, whatever it turned; the lowest trunk height in WALK tells a fall.
 """
 
 from __future__ import annotations
@@ -23,22 +26,51 @@ from unilegs.runtime.policy import OnnxPolicy
 COMMANDS = ((0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.8), (0.0, 0.0, 0.0))
 
 
+class VelocityProbe:
+    """A recorder stand-in: per tick, the mode, the trunk velocity in the heading frame and the trunk height."""
+
+    def __init__(self, hal: SimHal) -> None:
+        self.hal, self.samples = hal, []
+
+    def tick(self, t: float, record: dict) -> None:
+        d = self.hal.robot.data
+        w, x, y, z = d.qpos[3:7]
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        c, s = np.cos(yaw), np.sin(yaw)
+        vx, vy = d.qvel[0], d.qvel[1]
+        self.samples.append((record["mode"], c * vx + s * vy, -s * vx + c * vy, d.qvel[5], float(d.qpos[2])))
+
+    def event(self, t: float, kind: str, detail: str) -> None:
+        pass
+
+    def walk_means(self) -> tuple[float, float, float, float]:
+        """Mean heading-frame vx, vy, yaw rate over WALK ticks, and the lowest trunk height there."""
+        walk = np.array([s[1:] for s in self.samples if s[0] == "WALK"]).reshape(-1, 4)
+        if not len(walk):
+            return (float("nan"),) * 4
+        return float(walk[:, 0].mean()), float(walk[:, 1].mean()), float(walk[:, 2].mean()), float(walk[:, 3].min())
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("policy")
     ap.add_argument("--robot", default="go2")
     ap.add_argument("--seconds", type=float, default=20.0, help="WALK duration per command")
     ap.add_argument("--from-spawn", action="store_true", help="skip PASSIVE and the 2 s stand (start like training)")
+    ap.add_argument("--model", choices=["builtin", "menagerie"], default="builtin", help="MuJoCo model of the robot")
+    ap.add_argument("--cmd", action="append", help="vx,vy,wz (repeatable; default: four fixed commands)")
     args = ap.parse_args()
     desc = load_robot(args.robot)
     policy = OnnxPolicy.load(args.policy, desc)
     pre = (0.0, 0.02, 0.0) if args.from_spawn else (1.0, 2.0, 0.5)
     print(f"{args.policy} on {desc.name}, {'from spawn' if args.from_spawn else 'after PASSIVE + STAND'}")
-    for cmd in COMMANDS:
-        hal = SimHal(desc, realtime=False)
+    commands = [tuple(float(v) for v in c.split(",")) for c in args.cmd] if args.cmd else COMMANDS
+    for cmd in commands:
+        hal = SimHal(desc, model=args.model, realtime=False)
         hal.open()
         cfg = LoopConfig(duration_s=sum(pre) + args.seconds, passive_s=pre[0], stand_s=pre[1], walk_after_s=pre[2])
-        loop = ControlLoop(hal, desc, policy, FixedCommand(cmd), hal.clock, cfg, log=lambda *_: None)
+        probe = VelocityProbe(hal)
+        loop = ControlLoop(hal, desc, policy, FixedCommand(cmd), hal.clock, cfg, recorder=probe, log=lambda *_: None)
         x0 = hal.robot.data.qpos[:2].copy()
         loop.run()
         d = hal.robot.data.qpos[:2] - x0
@@ -46,8 +78,10 @@ def main() -> None:
         end = [t for t, a, b in loop.stats.transitions if a == "WALK"]
         walked = (end[0] if end else sum(pre) + args.seconds) - (walk[0] if walk else 0.0)
         fault = loop.fault or "none"
+        vx, vy, wz, low = probe.walk_means()
         print(f"  cmd {cmd}: walked {walked:5.1f} s, displacement ({d[0]:+.2f}, {d[1]:+.2f}) m, "
-              f"mean vx {d[0] / max(walked, 1e-3):+.2f} m/s, fault {fault}, limits {dict(loop.safety.counts)}")
+              f"mean vx {d[0] / max(walked, 1e-3):+.2f} m/s, heading frame vx {vx:+.3f} vy {vy:+.3f} m/s "
+              f"wz {wz:+.3f} rad/s, lowest trunk {low:.3f} m, fault {fault}, limits {dict(loop.safety.counts)}")
         hal.close()
 
 

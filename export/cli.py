@@ -3,6 +3,7 @@
     unilegs-export student.pt                       # -> student_go2.onnx for the default robot (go2)
     unilegs-export student.pt -o policy.onnx --robot a1
     unilegs-export student.pt --recorded runs/distill/data/a1.npz --robot a1   # parity also on a collected dataset
+    unilegs-export --wrap motion.pt --layout legged_gym_go2 --robot go2 -o go2.onnx   # another framework's policy
 
 The checkpoint is what ``unilegs-train student`` writes: ``{"format": "unilegs-student", "student": kind, "hparams":
 {...}, "state_dict": {...}, ...}``. The export bakes the robot's morphology descriptor into the graph, so the file takes
@@ -97,7 +98,10 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="unilegs-export", description=__doc__.split("\n\n")[0])
-    ap.add_argument("checkpoint", help="student checkpoint (.pt) written by unilegs-train student")
+    ap.add_argument("checkpoint", nargs="?", help="student checkpoint (.pt) written by unilegs-train student")
+    ap.add_argument("--wrap", metavar="POLICY",
+                    help="wrap another framework's policy (.onnx or TorchScript) under --layout (see export/wrap.py)")
+    ap.add_argument("--layout", help="with --wrap: a layout name (configs/layouts) or .toml path")
     ap.add_argument("-o", "--output", help="output .onnx path (default: <checkpoint>_<robot>.onnx)")
     ap.add_argument("--robot", default="go2", help="robot to export for (default: go2)")
     ap.add_argument("--teacher", action="store_true", help="the checkpoint is a teacher (exported for its own robot)")
@@ -105,8 +109,14 @@ def main(argv: list[str] | None = None) -> int:
                     help="parity on the observations of this many simulated steps of the policy (default 50; 0: off)")
     ap.add_argument("--recorded", help="parity on the observations of this dataset (.npz from unilegs-train collect)")
     args = ap.parse_args(argv)
+    if (args.wrap is None) == (args.checkpoint is None) or (args.wrap is None) != (args.layout is None):
+        ap.error("give either a checkpoint, or --wrap POLICY with --layout L.toml")
     try:
-        if args.teacher:
+        if args.wrap:
+            from unilegs.export.wrap import wrap_policy
+
+            report = wrap_policy(args.wrap, args.layout, args.robot, args.output)
+        elif args.teacher:
             report = export_teacher(args.checkpoint, args.output, args.record_steps)
         else:
             recorded = load_recorded(args.recorded, load_robot(args.robot)) if args.recorded else None

@@ -55,6 +55,8 @@ class RobotState:
         accel: IMU specific force in the body frame (m/s²), shape (3,).
         foot_contact: per-foot contact flags when the backend knows them, else None.
         seq: a counter that increases with every fresh state (used by the stale-state watchdog).
+        base_lin_vel: trunk linear velocity in the body frame (m/s) where the backend knows it (simulation: MuJoCo's
+            truth), else None: a real robot measures no such thing, so a policy that reads it is refused there.
     """
 
     timestamp: float
@@ -66,6 +68,7 @@ class RobotState:
     accel: np.ndarray
     foot_contact: np.ndarray | None = None
     seq: int = 0
+    base_lin_vel: np.ndarray | None = None
 
 
 @dataclass

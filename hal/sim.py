@@ -93,7 +93,16 @@ class SimRobot:
             q=d.qpos[self.qadr].copy(), dq=d.qvel[self.vadr].copy(), tau_est=self.tau.copy(),
             quat=d.sensordata[self._sensor["imu_quat"]].copy(), gyro=d.sensordata[self._sensor["imu_gyro"]].copy(),
             accel=d.sensordata[self._sensor["imu_acc"]].copy(), foot_contact=contact, seq=seq,
+            base_lin_vel=self.base_lin_vel(),
         )
+
+    def base_lin_vel(self) -> np.ndarray:
+        """Trunk linear velocity in the body frame, from MuJoCo's truth: the free joint's qvel[0:3] is the world-frame
+        velocity of the trunk origin (legged_gym's and Isaac Lab's base_lin_vel: the root's, rotated into the body)."""
+        w, x, y, z = self.data.qpos[3:7]
+        out = np.empty(3)
+        mujoco.mju_rotVecQuat(out, self.data.qvel[0:3], np.array([w, -x, -y, -z]))
+        return out
 
     @property
     def base_height(self) -> float:

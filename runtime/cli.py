@@ -28,6 +28,8 @@ from unilegs.runtime.operator import (
 from unilegs.runtime.safety import SafetyConfig
 
 EXIT_OK, EXIT_USAGE, EXIT_REFUSED, EXIT_FAULT = 0, 2, 3, 4
+STATE_FIELDS = {"sim": {"base_lin_vel"}, "go2": set(), "can": set()}
+"""Optional ``RobotState`` fields each backend fills (a layout term that needs another one is refused)."""
 
 
 def shipped_policy(robot: str) -> Path | None:
@@ -156,7 +158,14 @@ def main(argv: list[str] | None = None) -> int:
         except ContractError as e:
             print(f"unilegs-run: refusing policy {policy_path}: {e}", file=sys.stderr)
             return EXIT_REFUSED
-        print(f"unilegs-run: policy {policy_path} ({policy.meta.get('robot')}, {policy.obs_size} obs)")
+        missing = sorted(policy.layout.needs - STATE_FIELDS[args.hal])
+        if missing:  # refused before any HAL is made: no real robot measures these (an estimator would be a source)
+            print(f"unilegs-run: refusing policy {policy_path}: layout {policy.layout.name} reads {', '.join(missing)}, "
+                  f"which --hal {args.hal} does not provide (only --hal sim has it, from the simulator's truth)",
+                  file=sys.stderr)
+            return EXIT_REFUSED
+        print(f"unilegs-run: policy {policy_path} ({policy.meta.get('robot')}, {policy.obs_size} obs, "
+              f"layout {policy.layout.name})")
 
     args.rate_hz = args.rate if args.rate is not None else (
         policy.meta["control_hz"] if policy is not None else desc.control_hz)

@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from unilegs.checks import number
-from unilegs.contract import ActionMapping, ObservationHistory, ObservationLayout, observation_frame
+from unilegs.layout import LayoutActionMapping, LayoutObservation, native_layout
 from unilegs.hal.base import HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.robot import RobotDescription
 from unilegs.runtime.operator import DAMP, QUIT, STAND, WALK, FixedCommand, OperatorInput
@@ -105,16 +105,16 @@ class ControlLoop:
         self.clock = clock or RealClock()
         self.cfg = config or LoopConfig()
         self.recorder, self.log = recorder, log
-        rate = self.cfg.rate_hz or (policy.meta["control_hz"] if policy is not None else desc.control_hz)
+        # what the policy reads and how its actions map: its file's layout, or our contract (a stand-only run too)
+        self.policy_layout = getattr(policy, "layout", None) or native_layout(desc)
+        rate = self.cfg.rate_hz or (self.policy_layout.control_hz if policy is not None else desc.control_hz)
         self.period = 1.0 / float(rate)
         self.safety = SafetyFilter(desc, self.cfg.safety)
         self.overrun_s = self.cfg.safety.overrun_s if self.cfg.safety.overrun_s is not None else 2.5 * self.period
-        self.mapping = ActionMapping.from_robot(desc)
-        self.layout = ObservationLayout(desc.num_joints)
-        self.scale = self.layout.scale_vector()
-        self.history = ObservationHistory(1, self.layout)
-        self.kp_walk = np.full(desc.num_joints, policy.meta["kp"] if policy is not None else desc.kp)
-        self.kd_walk = np.full(desc.num_joints, policy.meta["kd"] if policy is not None else desc.kd)
+        self.mapping = LayoutActionMapping(self.policy_layout)
+        self.history = LayoutObservation(self.policy_layout)  # the newest frames, stacked as the policy reads them
+        self.kp_walk = self.policy_layout.to_robot(self.policy_layout.kp)
+        self.kd_walk = self.policy_layout.to_robot(self.policy_layout.kd)
         lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
         hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])
         self.cmd_lo, self.cmd_hi = lo, hi
@@ -147,6 +147,7 @@ class ControlLoop:
         if mode is Mode.WALK and state is not None:
             self._prev_action = self.mapping.to_action(self._prev_target if self._prev_target is not None else state.q)
             self._walk_started, self._walk_state = False, None
+            self.history.restart()  # a layout's gait clock counts from the first WALK frame
         if mode is Mode.DAMP:
             self.hal.damp()
 
@@ -380,7 +381,7 @@ class ControlLoop:
             if not np.all(np.isfinite(action)):
                 self.trigger_fault(Fault("nan_policy", "policy output is not finite"), now)
                 return JointCommand.damping(n, self.desc.damp_kd), None
-            action = np.clip(action, -1.0, 1.0)
+            action = self.mapping.clip(action)  # the layout's action clip ([-1, 1] for ours); policy joint order
             self._prev_action = action
             target = self.mapping.to_targets(action)
             kp, kd = self.kp_walk, self.kd_walk
@@ -400,10 +401,10 @@ class ControlLoop:
                 self.log(f"unilegs: safety limit {name} acted on {acted} joint(s) (total {count})")
 
     def observation_frame(self, state: RobotState, velocity: np.ndarray) -> np.ndarray:
-        """The contract's newest frame from a HAL state: IMU gyro and quaternion, joints, command, last action."""
+        """The policy's newest frame from a HAL state (its layout's terms: IMU gyro and quaternion, joints, command,
+        last action, ...); for our own contract exactly ``contract.observation_frame``."""
         velocity = np.clip(velocity, self.cmd_lo, self.cmd_hi)
-        return observation_frame(state.gyro, state.quat, velocity, state.q, state.dq, self._prev_action,
-                                 self.desc.default_pose, self.scale)
+        return self.history.frame(state, velocity, self._prev_action)
 
     def _record(self, now: float, late: float, state: RobotState | None, op: OperatorInput,
                 cmd: JointCommand | None, action: np.ndarray | None) -> None:

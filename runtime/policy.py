@@ -1,7 +1,9 @@
 """An exported ONNX policy, run with onnxruntime on the control thread.
 
 The file describes itself (``unilegs.*`` metadata, see ``unilegs.contract``); ``OnnxPolicy.load`` reads that contract,
-checks it against the robot about to be driven and refuses a mismatch *before* any motor is enabled. Inference uses one
+checks it against the robot about to be driven and refuses a mismatch *before* any motor is enabled. A file written by
+``unilegs-export --wrap`` carries its layout (``unilegs.layout``, see ``unilegs.layout``); a file without one is our
+own contract, so both load through this one path and the loop gets a ``PolicyLayout`` either way. Inference uses one
 thread (no pool spinning on the control core), a preallocated float32 input and a few warm-up runs.
 """
 
@@ -13,6 +15,7 @@ import numpy as np
 import onnxruntime as ort
 
 from unilegs.contract import ContractError, check_policy_metadata, parse_metadata
+from unilegs.layout import PolicyLayout, check_layout_metadata, native_layout
 from unilegs.robot import RobotDescription
 
 WARMUP_RUNS = 20
@@ -36,8 +39,8 @@ def session_options() -> ort.SessionOptions:
 class OnnxPolicy:
     """obs (1, obs_size) float32 -> action (num_joints,) in [-1, 1] (clipping is the caller's contract step)."""
 
-    def __init__(self, session: ort.InferenceSession, meta: dict, path: str) -> None:
-        self.session, self.meta, self.path = session, meta, path
+    def __init__(self, session: ort.InferenceSession, meta: dict, path: str, layout: PolicyLayout) -> None:
+        self.session, self.meta, self.path, self.layout = session, meta, path, layout
         inp = session.get_inputs()
         if len(inp) != 1:
             names = [i.name for i in inp]
@@ -67,8 +70,12 @@ class OnnxPolicy:
         except Exception as e:  # onnxruntime raises its own exception types for corrupt files
             raise PolicyError(f"{path}: not a loadable ONNX model ({type(e).__name__}: {e})") from e
         meta = parse_metadata(session.get_modelmeta().custom_metadata_map)
-        check_policy_metadata(meta, desc)
-        return cls(session, meta, str(path))
+        if "layout" in meta:
+            layout = check_layout_metadata(meta, desc)
+        else:
+            check_policy_metadata(meta, desc)
+            layout = native_layout(desc)
+        return cls(session, meta, str(path), layout)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         self._obs[0] = obs
