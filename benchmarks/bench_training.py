@@ -1,6 +1,7 @@
 """Training throughput: physics-only, env-only and end-to-end PPO env-steps/s, per robot.
 
-    python benchmarks/bench_training.py [--robots go2 octopod] [--terrain flat] [--iterations 5] [--envs 256]
+    python benchmarks/bench_training.py [--robots go2 octopod] [--terrain flat] [--iterations 10] [--envs 256]
+                                        [--repeats 3] [--epochs E --minibatches M]
 
 * physics-only: the env's own ``mujoco.batch.Batch`` stepped ``decimation`` physics steps per env step with fixed
   controls (no PD, no observations, no rewards): the ceiling for this model and thread count;
@@ -9,7 +10,10 @@
 * end-to-end: rsl-rl-lib ``OnPolicyRunner.learn`` with the cpu preset (rollout + GAE + PPO update), env-steps per
   wall-clock second over whole iterations.
 
-All rates count policy-rate env steps (50 Hz); physics steps are 4x that.
+All rates count policy-rate env steps (50 Hz); physics steps are 4x that. Each row is measured ``--repeats`` times,
+interleaved (physics, env, PPO, physics, ...), and the medians are printed with ``e2e / physics``: the end-to-end
+rate as a fraction of the physics-only rate of the same run, which moves less than either from run to run on a
+shared VM.
 """
 
 from __future__ import annotations
@@ -76,25 +80,40 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--robots", nargs="+", default=["go2", "octopod"])
     p.add_argument("--terrain", default="flat", choices=("flat", "rough", "mixed"))
-    p.add_argument("--iterations", type=int, default=5)
+    p.add_argument("--iterations", type=int, default=10)
+    p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--envs", type=int, default=None)
     p.add_argument("--preset", default="cpu")
+    p.add_argument("--epochs", type=int, default=None, help="PPO epochs (default: the preset's)")
+    p.add_argument("--minibatches", type=int, default=None, help="PPO mini-batches (default: the preset's)")
     args = p.parse_args()
-    over = {"terrain": {"kind": args.terrain}}
+    over: dict = {"terrain": {"kind": args.terrain}}
     if args.envs:
         over["env"] = {"num_envs": args.envs}
+    alg = {k: v for k, v in (("num_learning_epochs", args.epochs), ("num_mini_batches", args.minibatches)) if v}
+    if alg:
+        over["algorithm"] = alg
     cfg = load_config(args.preset, over)
+    a = cfg["algorithm"]
     print(f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, preset {args.preset}, "
-          f"terrain {args.terrain}, envs {cfg['env']['num_envs']}, {cfg['actor']['hidden_dims']} nets")
+          f"terrain {args.terrain}, envs {cfg['env']['num_envs']}, {cfg['actor']['hidden_dims']} nets, PPO "
+          f"{a['num_learning_epochs']} epochs x {a['num_mini_batches']} mini-batches, {args.iterations} iterations, "
+          f"medians of {args.repeats}")
     for robot in args.robots:
-        env = LocomotionEnv(load_robot(robot), cfg, seed=0)
-        er = env_rate(env)
-        pr = physics_rate(env)
-        del env
-        e2e, ct, lt = ppo_rate(robot, cfg, args.iterations)
+        rows: list[tuple[float, float, float, float, float]] = []
+        for _ in range(args.repeats):
+            env = LocomotionEnv(load_robot(robot), cfg, seed=0)
+            pr = physics_rate(env)
+            er = env_rate(env)
+            del env
+            e2e, ct, lt = ppo_rate(robot, cfg, args.iterations)
+            rows.append((pr, er, e2e, ct, lt))
+        pr, er, e2e, ct, lt = np.median(np.array(rows), axis=0)
+        ratio = np.median([r[2] / r[0] for r in rows])
         print(f"{robot:8s} physics-only {pr:8.0f} env-steps/s ({4 * pr:7.0f} physics/s) | env-only {er:8.0f} "
               f"env-steps/s | end-to-end PPO {e2e:7.0f} env-steps/s (collect {ct:.2f} s + learn {lt:.2f} s "
-              f"per iteration)", flush=True)
+              f"per iteration) | e2e / physics {ratio:.2f} (runs: "
+              f"{', '.join(f'{r[2]:.0f}/{r[0]:.0f}' for r in rows)})", flush=True)
 
 
 if __name__ == "__main__":

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from unilegs.robot import RobotDescription
+from unilegs.robot import JOINT_MARGIN, RobotDescription, target_bounds
 
 CONTRACT_VERSION = 1
 HISTORY_LENGTH = 5
@@ -149,6 +149,60 @@ class ActionMapping:
 
     def to_action(self, q_target: np.ndarray) -> np.ndarray:
         return np.clip((q_target - self.q_center) / self.q_range, -1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class TargetLimits:
+    """The one joint-target limiter, applied by the training env at every policy step and by the runtime's safety
+    filter at every tick, in order of authority (the range last: it is the hard wall):
+
+    1. ``target_step``: at most ``max_step`` rad from the previous target;
+    2. ``torque_estimate``: |kp (q* - q)| <= ``tau_max`` (with the nominal kp: what the controller knows);
+    3. ``joint_range``: inside the joint range minus ``JOINT_MARGIN``.
+
+    Works on (n,) or (N, n) arrays. ``unilegs.robot`` refuses an action range that reaches into the margin, so a
+    policy's full range is always reachable.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+    tau_max: np.ndarray
+    max_step: float = MAX_TARGET_STEP
+    NAMES = ("target_step", "torque_estimate", "joint_range")
+
+    @classmethod
+    def from_robot(cls, desc: RobotDescription, margin: float = JOINT_MARGIN, torque_fraction: float = 1.0,
+                   max_step: float = MAX_TARGET_STEP) -> TargetLimits:
+        lower, upper = target_bounds(desc.joint_lower, desc.joint_upper, margin)
+        return cls(lower, upper, desc.torque_limit * torque_fraction, float(max_step))
+
+    def bounds(self, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
+               ) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+        """(lo, hi) of each limit, in the order they are applied."""
+        kp = np.asarray(kp, dtype=float)
+        band = np.where(kp > 0, self.tau_max / np.maximum(kp, 1e-9), np.inf)
+        return ((prev_target - self.max_step, prev_target + self.max_step), (q - band, q + band),
+                (self.lower, self.upper))
+
+    def apply(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
+              ) -> np.ndarray:
+        out = q_target
+        for lo, hi in self.bounds(prev_target, q, kp):
+            out = np.minimum(np.maximum(out, lo), hi)
+        return out
+
+    def apply_counted(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
+                      ) -> tuple[np.ndarray, dict[str, int]]:
+        """``apply`` and, per limit that acted, how many joints it clamped (the runtime logs them)."""
+        acted: dict[str, int] = {}
+        out = q_target
+        for name, (lo, hi) in zip(self.NAMES, self.bounds(prev_target, q, kp), strict=True):
+            clamped = np.minimum(np.maximum(out, lo), hi)
+            changed = int(np.count_nonzero(clamped != out))
+            if changed:
+                acted[name] = changed
+            out = clamped
+        return out, acted
 
 
 def pd_torque(q_target: np.ndarray, q: np.ndarray, dq: np.ndarray, kp: np.ndarray | float, kd: np.ndarray | float,

@@ -21,6 +21,16 @@ from typing import Any
 import numpy as np
 
 ROBOTS_PACKAGE = "unilegs.configs"
+JOINT_MARGIN = 0.05
+"""rad the runtime keeps joint targets clear of each mechanical limit (``unilegs.contract.TargetLimits``)."""
+
+
+def target_bounds(lower: np.ndarray, upper: np.ndarray, margin: float = JOINT_MARGIN
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The joint range minus the margin, never squeezing a short range by more than a quarter of its half-width."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    m = np.minimum(margin, 0.25 * 0.5 * (upper - lower))
+    return lower + m, upper - m
 
 
 class DescriptionError(ValueError):
@@ -347,6 +357,11 @@ def _parse_leg(f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_o
             a_field = f"{f.where} {kind} action range"
         if not (lower <= a_lo < a_hi <= upper):
             raise DescriptionError(f"{a_field} = {[a_lo, a_hi]} is not inside the {kind} joint range "
+                                   f"{[lower, upper]}")
+        t_lo, t_hi = (float(b) for b in target_bounds(np.array(lower), np.array(upper)))
+        if a_lo < t_lo - 1e-9 or a_hi > t_hi + 1e-9:  # the runtime would clamp the ends of the policy's range
+            raise DescriptionError(f"{a_field} = {[a_lo, a_hi]} reaches into the runtime's {JOINT_MARGIN} rad joint "
+                                   f"margin: keep it inside [{t_lo:.4f}, {t_hi:.4f}] for the {kind} range "
                                    f"{[lower, upper]}")
         if not lower <= default <= upper:
             raise DescriptionError(f"{f.where}.default_pose[{k}] = {default} is outside the {kind} joint range "

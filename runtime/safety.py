@@ -17,16 +17,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from unilegs.checks import number
-from unilegs.contract import MAX_TARGET_STEP, projected_gravity
+from unilegs.contract import MAX_TARGET_STEP, TargetLimits, projected_gravity
 from unilegs.hal.base import RobotState
-from unilegs.robot import RobotDescription
+from unilegs.robot import JOINT_MARGIN, RobotDescription
 
 
 @dataclass
 class SafetyConfig:
     """Every threshold of the loop's protections."""
 
-    joint_margin: float = 0.05
+    joint_margin: float = JOINT_MARGIN
     """rad kept clear of each joint's mechanical limit."""
     max_target_step: float = MAX_TARGET_STEP
     """rad a joint target may move in one control tick (the contract's value: training applies the same clamp)."""
@@ -80,12 +80,10 @@ class SafetyFilter:
     """The limits that acted in the last ``clamp_targets`` call, with how many joints each clamped."""
 
     def __post_init__(self) -> None:
-        m = self.config.joint_margin
-        lo, hi = self.desc.joint_lower, self.desc.joint_upper
-        half = 0.5 * (hi - lo)
-        margin = np.minimum(m, 0.25 * half)  # never squeeze a short range to nothing
-        self.lower, self.upper = lo + margin, hi - margin
-        self.tau_max = self.desc.torque_limit * self.config.torque_fraction
+        c = self.config
+        # the contract's limiter, the one the training env applies: the policy learned under the same clamps
+        self.limits = TargetLimits.from_robot(self.desc, c.joint_margin, c.torque_fraction, c.max_target_step)
+        self.lower, self.upper, self.tau_max = self.limits.lower, self.limits.upper, self.limits.tau_max
         self.dq_max = self.desc.velocity_limit * self.config.velocity_fraction
         self.cos_tilt = math.cos(math.radians(self.config.max_tilt_deg))
 
@@ -100,13 +98,7 @@ class SafetyFilter:
                       ) -> tuple[np.ndarray, dict[str, int]]:
         """The three target limits in order of authority (range last: it is the hard wall), and how many joints each
         clamped; changes nothing in the filter."""
-        acted: dict[str, int] = {}
-        step = self.config.max_target_step
-        out = _clamped("target_step", q_target, prev_target - step, prev_target + step, acted)
-        band = np.where(kp > 0, self.tau_max / np.maximum(kp, 1e-9), np.inf)
-        out = _clamped("torque_estimate", out, q - band, q + band, acted)
-        out = _clamped("joint_range", out, self.lower, self.upper, acted)
-        return out, acted
+        return self.limits.apply_counted(q_target, prev_target, q, kp)
 
     def check_state(self, state: RobotState, check_tilt: bool) -> Fault | None:
         """A fault in this state, or None."""
@@ -128,11 +120,3 @@ class SafetyFilter:
                 tilt = math.degrees(math.acos(float(np.clip(-gz, -1.0, 1.0))))
                 return Fault("tilt", f"trunk tilted {tilt:.0f} deg (limit {self.config.max_tilt_deg:.0f})")
         return None
-
-
-def _clamped(name: str, x: np.ndarray, lo: np.ndarray, hi: np.ndarray, acted: dict[str, int]) -> np.ndarray:
-    out = np.clip(x, lo, hi)
-    hit = int(np.count_nonzero(out != x))  # np.clip returns an unclamped value exactly
-    if hit:
-        acted[name] = hit
-    return out

@@ -2,10 +2,11 @@
 
 Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``distill_cli.py``.
 
-    unilegs-train teacher --robot a1 [--preset cpu|paper] [--iterations N] [--resume] [--terrain flat|rough|mixed]
-                          [--out DIR] [--seed S] [--envs N]
+    unilegs-train teacher --robot a1 [--preset cpu|paper] [--iterations N] [--max-minutes M] [--resume]
+                          [--terrain flat|mixed|TILE] [--out DIR] [--seed S] [--envs N]
     unilegs-train plot --runs DIR [DIR ...] [--out PNG] [--tag Train/mean_reward]
-    unilegs-eval teacher --robot a1 --checkpoint PATH [--terrain flat|rough] [--episodes N] [--seed S] [--json PATH]
+    unilegs-eval teacher --robot a1 --checkpoint PATH [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard]
+                         [--latency-ms MS] [--dynamics nominal|menagerie-like] [--episodes N] [--seed S] [--json PATH]
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import sys
 from pathlib import Path
 
 from unilegs.robot import available_robots
+from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 
 
 def _train_parser() -> argparse.ArgumentParser:
@@ -26,10 +28,12 @@ def _train_parser() -> argparse.ArgumentParser:
     t.add_argument("--preset", default="cpu", help="cpu | paper | path to a .toml preset (default cpu)")
     t.add_argument("--iterations", type=int, default=None, help="PPO iterations (default: the preset's)")
     t.add_argument("--resume", action="store_true", help="continue the newest checkpoint in --out")
-    t.add_argument("--terrain", choices=("flat", "rough", "mixed"), default=None, help="default: the preset's")
+    t.add_argument("--terrain", choices=TERRAIN_KINDS, default=None, help="default: the preset's (cpu: mixed)")
     t.add_argument("--out", default=None, help="run directory (default runs/teacher/<robot>-<preset>)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--envs", type=int, default=None, help="number of parallel envs (default: the preset's)")
+    t.add_argument("--max-minutes", type=float, default=None,
+                   help="stop after this much training time (collection + learning), saving a checkpoint")
     from unilegs.training.distill_cli import add_parsers
 
     add_parsers(sub)
@@ -51,7 +55,8 @@ def train_main(argv: list[str] | None = None) -> int:
 
         over = {"env": {"num_envs": args.envs}} if args.envs else None
         try:
-            run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over)
+            run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over,
+                        max_minutes=args.max_minutes)
         except (FileExistsError, FileNotFoundError, ValueError) as e:
             print(f"unilegs-train: {e}", file=sys.stderr)
             return 2
@@ -79,7 +84,13 @@ def _eval_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("teacher", help="evaluate a teacher checkpoint (deterministic: the action mean)")
     t.add_argument("--robot", required=True, choices=available_robots())
     t.add_argument("--checkpoint", required=True)
-    t.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    t.add_argument("--terrain", choices=TERRAIN_KINDS, default="flat",
+                   help="flat, mixed (every tile type) or one tile type, at --difficulty (default flat)")
+    t.add_argument("--difficulty", choices=tuple(DIFFICULTY), default="medium",
+                   help="fixed terrain difficulty; medium = slopes 15 deg, steps 0.15 x leg, rough 4 cm, gaps 0.3 m")
+    t.add_argument("--latency-ms", type=float, default=0.0, help="action latency of every episode (0-100 ms)")
+    t.add_argument("--dynamics", choices=("nominal", "menagerie-like"), default="nominal",
+                   help="menagerie-like: joint damping 2, armature 0.01, frictionloss 0.2 on every leg joint")
     t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
@@ -105,8 +116,16 @@ def eval_main(argv: list[str] | None = None) -> int:
     if cfg.get("robot") not in (None, args.robot):
         print(f"unilegs-eval: checkpoint was trained for {cfg['robot']!r}, not {args.robot!r}", file=sys.stderr)
         return 2
-    res = evaluate_policy(desc, act, terrain=args.terrain, episodes=args.episodes, seed=args.seed)
-    print(format_result(f"{desc.name} teacher {args.checkpoint} on {args.terrain}", res))
+    if not (args.episodes >= 1 and 0.0 <= args.latency_ms <= 100.0):  # also refuses nan
+        print("unilegs-eval: --episodes must be >= 1 and --latency-ms in [0, 100]", file=sys.stderr)
+        return 2
+    res = evaluate_policy(desc, act, terrain=args.terrain, episodes=args.episodes, seed=args.seed,
+                          difficulty=args.difficulty, latency_ms=args.latency_ms, dynamics=args.dynamics)
+    where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
+    extra = "".join([f", latency {args.latency_ms:g} ms" if args.latency_ms else "",
+                     f", {args.dynamics} dynamics" if args.dynamics != "nominal" else ""])
+    res.update(terrain=args.terrain, difficulty=args.difficulty, latency_ms=args.latency_ms, dynamics=args.dynamics)
+    print(format_result(f"{desc.name} teacher {args.checkpoint} on {where}{extra}", res))
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))
     return 0

@@ -2,16 +2,19 @@
 
 One policy step (50 Hz), top to bottom:
 
-1. clip the actions to [-1, 1] and map them to joint targets with the contract's ``ActionMapping``;
-2. ``decimation`` (4) physics steps at 200 Hz, each with our PD (``unilegs.contract.pd_torque``, the description's
-   kp/kd scaled per env by the actuator-strength randomisation) evaluated on the current joint state, exactly as a
-   motor driver (and the sim HAL) does; MuJoCo only integrates torque motors;
+1. clip the actions to [-1, 1], map them to joint targets with the contract's ``ActionMapping`` and limit them
+   with the contract's ``TargetLimits`` (step, torque band, joint range: the runtime's safety filter, same code);
+2. ``decimation`` (4) physics steps at 200 Hz, each with our PD (``unilegs.contract.pd_torque``; kp / kd / motor
+   strength randomised per env and joint, the encoder reading offset per joint) evaluated on the current joint
+   state, exactly as a motor driver (and the sim HAL) does; MuJoCo only integrates torque motors. With action
+   latency d (physics steps, per env) the first d substeps still track the previous target;
 3. read the state, compute the reward terms (``unilegs.training.rewards``) and the terminations (tilt, trunk height,
    non-finite state) and time-outs;
 4. advance commands and pushes, auto-reset the finished envs (curriculum, new physical parameters, new state);
 5. build the observations: ``policy`` = the contract's frame (``observation_frame`` from the ``imu_gyro`` /
-   ``imu_quat`` sensors, as ``unilegs.hal.sim.SimRobot`` reads them) stacked by ``ObservationHistory`` (H = 5, oldest
-   first, a reset fills every slot), and ``critic`` = ``policy`` + privileged state.
+   ``imu_quat`` sensors, as ``unilegs.hal.sim.SimRobot`` reads them; with observation latency L, the readings of L
+   physics steps ago) stacked by ``ObservationHistory`` (H = 5, oldest first, a reset fills every slot), and
+   ``critic`` = ``policy`` + privileged state + the randomised parameters.
 
 Sensor timing is the HAL's: after ``mj_step`` MuJoCo's sensors describe the state before the last physics step, and
 both the HAL and this env read them right after stepping. After ``set_state`` or a reset, ``mj_forward`` makes them
@@ -30,8 +33,8 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from unilegs.contract import (
-    MAX_TARGET_STEP, ActionMapping, ObservationHistory, ObservationLayout, initial_action, observation_frame, pd_torque,
-    projected_gravity,
+    MAX_TARGET_STEP, ActionMapping, ObservationHistory, ObservationLayout, TargetLimits, initial_action,
+    observation_frame, pd_torque, projected_gravity,
 )
 from unilegs.mjcf import build_model, home_qpos
 from unilegs.robot import RobotDescription
@@ -108,7 +111,7 @@ class LocomotionEnv(VecEnv):
         self.init_action = initial_action(desc)
 
         # ---- components --------------------------------------------------------------------------------------------
-        self.randomizer = DomainRandomizer(cfg["randomization"], self.batch, desc, self.rng, self.dt)
+        self.randomizer = DomainRandomizer(cfg["randomization"], self.batch, desc, self.rng, self.dt, dofs=self._vidx)
         self.commands = CommandSampler(desc, cfg["commands"], self.num_envs, self.dt, self.rng)
         self.curriculum = Curriculum(self.terrain, cfg["terrain"], self.num_envs, self.rng)
         self.reward_fn = RewardFunction(cfg["rewards"])
@@ -136,7 +139,10 @@ class LocomotionEnv(VecEnv):
         self.action = np.tile(self.init_action, (N, 1))       # a_{t-1} after a step: the frame's prev_action
         self.action_prev = self.action.copy()                 # a_{t-2}
         self.max_target_step = float(env_cfg.get("max_target_step", MAX_TARGET_STEP))
+        self.limits = TargetLimits.from_robot(desc, max_step=self.max_target_step)
         self.prev_targets = np.tile(self.mapping.to_targets(self.init_action), (N, 1))
+        # raw sensor readings after each substep of the last policy step (slot 0: before it), for observation latency
+        self._readings = np.zeros((self.decimation + 1, N, 7 + 2 * n))
         self.tau = np.zeros((N, n))
         self.dq_prev = np.zeros((N, n))
         self.air_time = np.zeros((N, nf))
@@ -155,19 +161,26 @@ class LocomotionEnv(VecEnv):
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
         a = np.clip(np.asarray(actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else actions,
                                dtype=np.float64), -1.0, 1.0)
-        # the runtime's per-tick target-step clamp (unilegs.contract.MAX_TARGET_STEP): learn under the deployed limit
-        step = self.max_target_step
-        targets = np.clip(self.mapping.to_targets(a), self.prev_targets - step, self.prev_targets + step)
+        # the runtime's limiter (step, torque band with the nominal kp, joint range), applied to the measured q
+        r = self.randomizer
+        q_meas = self.qpos[:, self._qidx] + r.joint_offset
+        targets = self.limits.apply(self.mapping.to_targets(a), self.prev_targets, q_meas, self.kp)
+        held = self.prev_targets                       # what the motors track until the latency has passed
         self.prev_targets = targets
-        s = self.randomizer.strength
-        kp, kd, lim = self.kp * s, self.kd * s, self.torque_limit * s
-        for _ in range(self.decimation):
-            tau = pd_torque(targets, self.qpos[:, self._qidx], self.qvel[:, self._vidx], kp, kd, lim)
+        kp, kd, lim, strength = self.kp * r.kp_scale, self.kd * r.kd_scale, self.torque_limit, r.strength
+        late = r.action_latency[:, None]
+        self._readings[0] = self._readings[self.decimation]
+        for j in range(self.decimation):
+            target_j = targets if not late.any() else np.where(late > j, held, targets)
+            q = self.qpos[:, self._qidx] + r.joint_offset
+            tau = strength * pd_torque(target_j, q, self.qvel[:, self._vidx], kp, kd, lim)
             self.ctrl[:, self._aidx] = tau
             try:
                 self.batch.step()
             except mujoco.batch.SimulationError as e:  # those sims kept their state: end their episodes
                 self._unstable[e.ids] = True
+            if r.obs_latency.any() and j + 1 < self.decimation:  # the last substep's are read after resets
+                self._readings[j + 1] = self._raw_readings()
         self.tau = tau
         action_prev2, action_prev = self.action_prev, self.action
         self.action_prev, self.action = action_prev, a
@@ -208,7 +221,7 @@ class LocomotionEnv(VecEnv):
         self.randomizer.push(self.qvel)
         ids = np.flatnonzero(done)
         if len(ids):
-            self._reset_envs(ids)
+            self._reset_envs(ids, fell=terminated[ids])
         self._observe(ids)
         return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done.astype(np.float32)),
                 self.extras)
@@ -294,12 +307,30 @@ class LocomotionEnv(VecEnv):
         py = base[:, 1:2] + s * off[None, :, 0] + c * off[None, :, 1]
         return np.stack([px, py], axis=-1)
 
-    def _frame(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
-        """The contract's frame from the IMU sensors and joint state (noise applied when configured)."""
+    def _raw_readings(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """(k, 7 + 2n) what the robot reports now: gyro, IMU quaternion, encoder q (with its offset), dq."""
         sd = self.sensordata[ids]
-        gyro, quat = sd[:, self._gyro_s], sd[:, self._quat_s]
-        q, dq = self.qpos[ids][:, self._qidx], self.qvel[ids][:, self._vidx]
-        gyro, quat, q, dq = self.randomizer.perturb(gyro, quat, q, dq)
+        q = self.qpos[ids][:, self._qidx] + self.randomizer.joint_offset[ids]
+        return np.concatenate([sd[:, self._gyro_s], sd[:, self._quat_s], q, self.qvel[ids][:, self._vidx]], axis=1)
+
+    def _frame(self, ids: np.ndarray | slice = slice(None), delayed: bool = False,
+               fresh: np.ndarray | None = None) -> np.ndarray:
+        """The contract's frame from the IMU sensors and joint state (latency and noise applied when configured).
+
+        ``delayed`` (all envs, right after a policy step): each env reads the substep its observation latency points
+        at, except the envs in ``fresh`` (just reset: their older readings belong to the previous episode)."""
+        r, n = self.randomizer, self.num_actions
+        raw = self._raw_readings(ids)
+        if not delayed:
+            self._readings[:, ids] = raw[None]  # a state written from outside: no older readings of it exist
+        else:
+            self._readings[self.decimation] = raw  # now; slot 0 of the next step
+            if r.obs_latency.any():
+                raw = self._readings[self.decimation - r.obs_latency, np.arange(self.num_envs)]
+                if fresh is not None and len(fresh):
+                    raw[fresh] = self._readings[self.decimation, fresh]
+        gyro, quat, q, dq = raw[:, :3], raw[:, 3:7], raw[:, 7:7 + n], raw[:, 7 + n:]
+        gyro, quat, q, dq = r.perturb(gyro, quat, q, dq)
         return observation_frame(gyro, quat, self.commands.commands[ids], q, dq, self.action[ids], self.default_pose,
                                  self.obs_scale)
 
@@ -311,11 +342,10 @@ class LocomotionEnv(VecEnv):
             pts = self._scan_points(self.qpos[:, 3:7], self.qpos[:, :3])
             ground = self.terrain.height_at(pts[..., 0], pts[..., 1])
             scan = np.clip(ground - self.qpos[:, 2:3] + self.desc.base_height, -1.0, 1.0)
-        r = self.randomizer
         return np.concatenate([
             st["lin_vel"] * LIN_VEL_SCALE, scan, st["contact"].astype(np.float64),
             np.clip(st["foot_height"], -1.0, 1.0) * 5.0, (st["base_height"] - self.desc.base_height)[:, None] * 5.0,
-            r.friction[:, None], (r.mass_scale - 1.0)[:, None] * 10.0, r.trunk_added[:, None], r.strength - 1.0,
+            self.randomizer.privileged(),
         ], axis=1)
 
     def _observe(self, reset_ids: np.ndarray, refresh_only: bool = False) -> None:
@@ -323,7 +353,7 @@ class LocomotionEnv(VecEnv):
         if refresh_only:
             self.history.reset(self._frame(reset_ids), reset_ids)
         else:
-            frame = self._frame()
+            frame = self._frame(delayed=True, fresh=reset_ids)
             self.history.push(frame)
             if len(reset_ids):
                 self.history.reset(frame[reset_ids], reset_ids)
@@ -332,13 +362,13 @@ class LocomotionEnv(VecEnv):
         self._obs = TensorDict({"policy": torch.from_numpy(policy), "critic": torch.from_numpy(critic)},
                                batch_size=[self.num_envs])
 
-    def _reset_envs(self, ids: np.ndarray, initial: bool = False) -> None:
+    def _reset_envs(self, ids: np.ndarray, initial: bool = False, fell: np.ndarray | None = None) -> None:
         """New episodes for ``ids``: curriculum step, parameters, pose on the spawn tile, command, buffers."""
         k = len(ids)
         if self.curriculum.enabled and not initial:
             walked = np.linalg.norm(self.qpos[ids, :2] - self.spawn[ids, :2], axis=1)
             commanded = np.linalg.norm(self.commands.commands[ids, :2], axis=1) * self.episode_length_s
-            self.curriculum.update(ids, walked, commanded)
+            self.curriculum.update(ids, walked, commanded, fell)
         if initial or self.randomizer.resample_on_reset:
             self.randomizer.sample(ids)
         spawn = self.curriculum.spawn(ids)

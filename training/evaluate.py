@@ -24,6 +24,7 @@ from tensordict import TensorDict
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.env import LocomotionEnv
 from unilegs.training.presets import deep_merge, load_config, read_config
+from unilegs.training.terrain import fixed_difficulty
 
 ActFn = Callable[[np.ndarray], np.ndarray]
 
@@ -34,18 +35,40 @@ DEFAULT_COMMANDS: tuple[tuple[float, float, float], ...] = (
 )
 
 
-def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4) -> dict:
-    """A reproducible evaluation config: no physics randomisation, noise or pushes; fixed commands; fixed terrain
-    level. Episodes differ only in their initial state (joints +-0.05 rad, trunk velocity +-0.1, any heading), drawn
-    from the env's seed, so two policies evaluated with the same seed start from the same states. (With no spread at
-    all, the repeats of a command were identical copies and ``episodes`` added nothing.)"""
+# ``--dynamics``: joint dynamics to score a policy outside its nominal model (absolute values on every leg joint)
+DYNAMICS = {
+    "nominal": {},
+    "menagerie-like": {"joint_damping": 2.0, "armature": 0.01, "joint_friction": 0.2},  # Menagerie's Go2 / A1
+}
+
+
+def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4, difficulty: str = "medium",
+                latency_ms: float = 0.0, dynamics: str = "nominal", leg_length: float = 0.4) -> dict:
+    """A reproducible evaluation config: no physics randomisation, noise or pushes; fixed commands; every terrain
+    tile at one fixed ``difficulty`` (``unilegs.training.terrain.DIFFICULTY``). Episodes differ only in their initial
+    state (joints +-0.05 rad, trunk velocity +-0.1, any heading), drawn from the env's seed, so two policies evaluated
+    with the same seed start from the same states. (With no spread at all, the repeats of a command were identical
+    copies and ``episodes`` added nothing.)
+
+    ``latency_ms``: every env's action latency (whole physics steps); ``dynamics``: a ``DYNAMICS`` entry."""
+    if dynamics not in DYNAMICS:
+        raise ValueError(f"unknown dynamics {dynamics!r}; choose one of {', '.join(DYNAMICS)}")
+    if not (math.isfinite(latency_ms) and 0.0 <= latency_ms <= 100.0):
+        raise ValueError(f"latency_ms must be in [0, 100], got {latency_ms}")
     cfg = deep_merge(base or load_config("cpu"), {})
-    for item, value in cfg["randomization"].items():
+    rnd = cfg["randomization"]
+    for item, value in rnd.items():
         if isinstance(value, dict) and "enabled" in value:
             value["enabled"] = False
-    cfg["randomization"]["init"] = {"joint_pos": 0.05, "base_vel": 0.1, "yaw": math.pi}
-    cfg["randomization"]["resample_on_reset"] = False
+    rnd["init"] = {"joint_pos": 0.05, "base_vel": 0.1, "yaw": math.pi}
+    rnd["resample_on_reset"] = False
+    for item, value in DYNAMICS[dynamics].items():
+        rnd[item] = {"enabled": True, "range": [value, value]}
+    if latency_ms > 0:
+        rnd["action_latency"] = {"enabled": True, "range_ms": [latency_ms, latency_ms]}
     t = cfg["terrain"]
+    if terrain != "flat":
+        t = cfg["terrain"] = fixed_difficulty(t, difficulty, leg_length)
     t["kind"], t["curriculum"], t["spawn_jitter"] = terrain, False, 0.0
     t["max_init_level"] = level
     cfg["env"]["episode_length_s"] = 20.0
@@ -54,13 +77,15 @@ def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4)
 
 def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat", episodes: int = 2,
                     commands: tuple[tuple[float, float, float], ...] | None = None, seed: int = 0,
-                    cfg: dict | None = None, level: int = 4) -> dict:
+                    cfg: dict | None = None, level: int = 4, difficulty: str = "medium", latency_ms: float = 0.0,
+                    dynamics: str = "nominal") -> dict:
     """Score ``act_fn`` on ``desc``; returns the metric means and a per-command breakdown.
 
     ``commands`` defaults to ``DEFAULT_COMMANDS``; each is run ``episodes`` times (one env each, seeds fixed by ``seed``).
+    ``terrain`` / ``difficulty`` / ``latency_ms`` / ``dynamics``: see ``eval_config``.
     """
     commands = DEFAULT_COMMANDS if commands is None else commands
-    cfg = eval_config(terrain, cfg, level)
+    cfg = eval_config(terrain, cfg, level, difficulty, latency_ms, dynamics, desc.leg_length)
     cmds = np.repeat(np.asarray(commands, dtype=np.float64), episodes, axis=0)
     lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
     hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])

@@ -2,11 +2,17 @@
 
 Why per simulation: a Batch shares one model, but ``batch.expand(field)`` gives any model field its own value in each
 simulation, so ground friction, link masses, joint friction and contact softness differ per env without a model per
-env. Actuator strength is not a MuJoCo parameter here: our PD runs in Python, so it is a per-env, per-joint scale of
-kp, kd and torque limit. Pushes are velocity kicks on the trunk; observation noise perturbs the raw sensor values
+env. Motor strength, kp / kd scales and encoder offsets are not MuJoCo parameters here: our PD runs in Python, so
+they are per-env, per-joint arrays the env applies in its PD; latencies are per-env counts of physics steps. Pushes are velocity kicks on the trunk; observation noise perturbs the raw sensor values
 before ``observation_frame`` builds the frame (so the frame itself is always the contract's).
 
-Every item has ``enabled`` and uniform ranges in the ``[randomization]`` config table (see configs/training/base.toml).
+Sim-to-real items (the reference models of these robots use joint damping 2 and armature 0.01, real motors differ
+from their nominal gains, encoders are calibrated to a few hundredths of a radian, links add 0-20 ms of latency):
+joint damping, armature and frictionloss as absolute ranges, kp / kd scale and motor strength per joint, trunk CoM
+offset, encoder (default joint) offset, action latency and observation latency in physics steps per env.
+
+Every item has ``enabled`` and uniform ranges in the ``[randomization]`` config table (see configs/training/base.toml);
+``privileged()`` hands the drawn values to the critic (asymmetric critic: the actor never sees them).
 """
 
 from __future__ import annotations
@@ -26,18 +32,30 @@ class DomainRandomizer:
     """Draws and writes the physical parameters of envs; keeps the per-env values the critic and PD need."""
 
     def __init__(self, cfg: dict, batch: mujoco.batch.Batch, desc: RobotDescription, rng: np.random.Generator,
-                 control_dt: float) -> None:
+                 control_dt: float, dofs: np.ndarray | slice | None = None) -> None:
         self.cfg, self.batch, self.rng, self.dt = cfg, batch, rng, control_dt
         model = batch.model
         n, nsim = desc.num_joints, batch.nsim
         self.floor = model.geom("floor").id
         self.trunk = model.body("base").id
+        self.dofs = np.arange(6, 6 + n) if dofs is None else dofs  # the leg joints' dof addresses
+        self.physics_dt = 1.0 / desc.physics_hz
+        self.decimation = desc.control_decimation
         self.resample_on_reset = bool(cfg.get("resample_on_reset", True))
         # per-env values (nominal when an item is off)
         self.friction = np.full(nsim, float(model.geom_friction[self.floor, 0]))
         self.mass_scale = np.ones(nsim)
         self.trunk_added = np.zeros(nsim)
         self.strength = np.ones((nsim, n))
+        self.kp_scale = np.ones((nsim, n))
+        self.kd_scale = np.ones((nsim, n))
+        self.damping = np.tile(model.dof_damping[self.dofs], (nsim, 1))
+        self.armature = np.tile(model.dof_armature[self.dofs], (nsim, 1))
+        self.frictionloss = np.tile(model.dof_frictionloss[self.dofs], (nsim, 1))
+        self.com_offset = np.zeros((nsim, 3))
+        self.joint_offset = np.zeros((nsim, n))
+        self.action_latency = np.zeros(nsim, dtype=np.int64)  # physics steps before a new target applies
+        self.obs_latency = np.zeros(nsim, dtype=np.int64)     # physics steps the observed state lags
         self.push_timer = np.zeros(nsim, dtype=np.int64)
         # expanded model fields, only for the items that are on (an expanded field costs a little per step)
         if _on(cfg, "ground_friction"):
@@ -47,9 +65,19 @@ class DomainRandomizer:
             self._mass0, self._inertia0 = model.body_mass.copy(), model.body_inertia.copy()
         if _on(cfg, "joint_friction"):
             self._frictionloss = batch.expand("dof_frictionloss")
-            self._frictionloss0 = model.dof_frictionloss.copy()
+        if _on(cfg, "joint_damping"):
+            self._damping = batch.expand("dof_damping")
+        if _on(cfg, "armature"):
+            self._armature = batch.expand("dof_armature")
+        if _on(cfg, "com_offset"):
+            self._ipos, self._ipos0 = batch.expand("body_ipos"), model.body_ipos[self.trunk].copy()
         if _on(cfg, "contact"):
             self._solref = batch.expand("geom_solref")
+
+    def _latency_steps(self, item: str, k: int) -> np.ndarray:
+        """Per-env latency of ``item`` in whole physics steps, uniform over the steps inside ``range_ms``."""
+        lo, hi = (round(v * 1e-3 / self.physics_dt) for v in self.cfg[item]["range_ms"])
+        return self.rng.integers(lo, hi + 1, size=k)
 
     def sample(self, ids: np.ndarray) -> None:
         """Draw new parameters for envs ``ids`` and write them into their simulations."""
@@ -69,16 +97,53 @@ class DomainRandomizer:
             inertia[:, self.trunk] *= ((base + added) / base)[:, None]
             self._mass[ids], self._inertia[ids] = mass, inertia
             self.mass_scale[ids], self.trunk_added[ids] = s[:, 0], added
-            self.batch.set_const(np.sort(ids))  # masses feed mj_setConst's derived constants
         if _on(c, "joint_friction"):
-            s = rng.uniform(*c["joint_friction"]["scale"], size=(k, 1))
-            self._frictionloss[ids] = self._frictionloss0[None, :] * s
+            self.frictionloss[ids] = rng.uniform(*c["joint_friction"]["range"], size=(k, 1))
+            self._frictionloss[np.ix_(ids, self._dof_list())] = self.frictionloss[ids]
+        if _on(c, "joint_damping"):
+            self.damping[ids] = rng.uniform(*c["joint_damping"]["range"], size=(k, 1))
+            self._damping[np.ix_(ids, self._dof_list())] = self.damping[ids]
+        setconst = _on(c, "link_mass")
+        if _on(c, "armature"):
+            self.armature[ids] = rng.uniform(*c["armature"]["range"], size=(k, 1))
+            self._armature[np.ix_(ids, self._dof_list())] = self.armature[ids]
+            setconst = True
+        if _on(c, "com_offset"):
+            self.com_offset[ids] = rng.uniform(-1.0, 1.0, size=(k, 3)) * np.asarray(c["com_offset"]["max"])
+            self._ipos[ids, self.trunk] = self._ipos0 + self.com_offset[ids]
+            setconst = True
+        if setconst:
+            self.batch.set_const(np.sort(ids))  # masses, armature and CoM feed mj_setConst's derived constants
         if _on(c, "actuator_strength"):
             self.strength[ids] = rng.uniform(*c["actuator_strength"]["scale"], size=(k, self.strength.shape[1]))
+        if _on(c, "pd_gains"):
+            self.kp_scale[ids] = rng.uniform(*c["pd_gains"]["kp_scale"], size=(k, self.kp_scale.shape[1]))
+            self.kd_scale[ids] = rng.uniform(*c["pd_gains"]["kd_scale"], size=(k, self.kd_scale.shape[1]))
+        if _on(c, "joint_offset"):
+            m = float(c["joint_offset"]["max"])
+            self.joint_offset[ids] = rng.uniform(-m, m, size=(k, self.joint_offset.shape[1]))
+        if _on(c, "action_latency"):
+            self.action_latency[ids] = self._latency_steps("action_latency", k)
+        if _on(c, "obs_latency"):
+            self.obs_latency[ids] = self._latency_steps("obs_latency", k)
         if _on(c, "contact"):
             self._solref[ids, self.floor, 0] = rng.uniform(*c["contact"]["timeconst"], size=k)
             self._solref[ids, self.floor, 1] = rng.uniform(*c["contact"]["dampratio"], size=k)
         self.schedule_push(ids)
+
+    def _dof_list(self) -> np.ndarray:
+        d = self.dofs
+        return np.arange(d.start, d.stop) if isinstance(d, slice) else np.asarray(d)
+
+    def privileged(self) -> np.ndarray:
+        """(N, 11 + 4n) the drawn parameters, roughly unit-scaled, for the critic."""
+        return np.concatenate([
+            self.friction[:, None], (self.mass_scale - 1.0)[:, None] * 10.0, self.trunk_added[:, None],
+            self.strength - 1.0, (self.kp_scale - 1.0) * 5.0, (self.kd_scale - 1.0) * 5.0,
+            self.damping[:, :1], self.armature[:, :1] * 50.0, self.frictionloss[:, :1] * 5.0,
+            self.com_offset * 25.0, self.joint_offset * 25.0,
+            self.action_latency[:, None] / self.decimation, self.obs_latency[:, None] / self.decimation,
+        ], axis=1)
 
     # ---- pushes -----------------------------------------------------------------------------------------------------
     def schedule_push(self, ids: np.ndarray) -> None:

@@ -14,7 +14,7 @@ height 0 on its border, so neighbouring tiles join without a step. Tile types:
 * ``gaps``: a ring-shaped ditch of width 0.1..0.6 x leg around the platform.
 
 Curriculum (legged_gym's rule): at an env's reset, it moves one level up if it walked farther than half a tile, down
-if it walked less than half of its commanded distance; past the top level it restarts on a random level.
+if it fell or walked less than half of its commanded distance; past the top level it restarts on a random level.
 """
 
 from __future__ import annotations
@@ -65,13 +65,36 @@ def make_tile(kind: str, d: float, n: int, cfg: dict, leg_length: float, rng: np
     raise ValueError(f"unknown terrain tile type {kind!r}; types: {', '.join(TILE_TYPES)}")
 
 
+TERRAIN_KINDS = ("flat", "mixed") + TILE_TYPES[1:]
+
+# Fixed evaluation difficulties (``unilegs-eval --difficulty``): one value per tile parameter, every tile alike.
+DIFFICULTY = {
+    "easy": {"slope_deg": 8.0, "step_height_leg": 0.10, "rough_amplitude": 0.02, "gap_width_m": 0.15},
+    "medium": {"slope_deg": 15.0, "step_height_leg": 0.15, "rough_amplitude": 0.04, "gap_width_m": 0.30},
+    "hard": {"slope_deg": 25.0, "step_height_leg": 0.25, "rough_amplitude": 0.06, "gap_width_m": 0.45},
+}
+
+
+def fixed_difficulty(cfg: dict, name: str, leg_length: float) -> dict:
+    """A copy of the [terrain] table whose every level is the difficulty ``name`` (ranges collapsed to one value)."""
+    if name not in DIFFICULTY:
+        raise ValueError(f"unknown difficulty {name!r}; choose one of {', '.join(DIFFICULTY)}")
+    d, out = DIFFICULTY[name], dict(cfg)
+    out["slope_deg"] = [d["slope_deg"]] * 2
+    out["step_height"] = [d["step_height_leg"]] * 2
+    out["rough_amplitude"] = [d["rough_amplitude"]] * 2
+    out["gap_width"] = [d["gap_width_m"] / leg_length] * 2  # the config's gaps are in leg lengths
+    return out
+
+
 def column_types(cfg: dict) -> list[str]:
     """The terrain type of each grid column."""
     ncol = int(cfg["num_cols"])
-    if cfg["kind"] == "rough":
-        return ["rough"] * ncol
+    if cfg["kind"] in TILE_TYPES:  # one tile type everywhere (evaluation per terrain, or a specialist)
+        return [cfg["kind"]] * ncol
     if cfg["kind"] != "mixed":
-        raise ValueError(f"terrain.kind must be flat, rough or mixed, got {cfg['kind']!r}")
+        raise ValueError(f"terrain.kind must be flat, mixed or a tile type ({', '.join(TILE_TYPES)}), "
+                         f"got {cfg['kind']!r}")
     props = {k: float(v) for k, v in cfg["proportions"].items() if float(v) > 0}
     for k in props:
         if k not in TILE_TYPES:
@@ -154,12 +177,15 @@ class Curriculum:
         self.cols = np.arange(num_envs) % grid.num_cols
         self.jitter = float(cfg.get("spawn_jitter", 0.0))
 
-    def update(self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray) -> None:
-        """Move ``ids`` up or down one level from the distance walked and the distance commanded this episode."""
+    def update(self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray,
+               fell: np.ndarray | None = None) -> None:
+        """Move ``ids`` up one level after walking past half a tile, down after a fall or after walking less than
+        half the commanded distance."""
         if not self.enabled or len(ids) == 0:
             return
-        up = walked > self.grid.tile_size / 2
-        down = (walked < 0.5 * commanded) & ~up
+        fell = np.zeros(len(ids), dtype=bool) if fell is None else np.asarray(fell, dtype=bool)
+        up = (walked > self.grid.tile_size / 2) & ~fell
+        down = ((walked < 0.5 * commanded) | fell) & ~up
         lv = self.levels[ids] + up.astype(int) - down.astype(int)
         top = lv >= self.grid.num_levels
         lv[top] = self.rng.integers(0, self.grid.num_levels, size=int(top.sum()))

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import itertools
 import os
 import re
 import statistics
@@ -27,8 +28,19 @@ from unilegs.training.presets import load_config, read_config, runner_config, sa
 from unilegs.training.stance import standing_action
 
 
+class TimeBudgetReached(Exception):
+    """Raised by ``ProgressLogger`` after the iteration that used up ``--max-minutes``; ``train`` saves and stops."""
+
+
 class ProgressLogger(Logger):
-    """rsl_rl's logger (TensorBoard, episode statistics), printing one line per iteration instead of a block."""
+    """rsl_rl's logger (TensorBoard, episode statistics), printing one line per iteration instead of a block.
+
+    It also keeps the run's training time (collection + learning, summed over iterations) and ends the run once it
+    passes ``max_minutes``: rsl_rl's loop has no time limit, and the logger is the hook it calls every iteration.
+    """
+
+    elapsed_s: float = 0.0
+    max_minutes: float | None = None
 
     def log(self, it: int, start_it: int, total_it: int, collect_time: float, learn_time: float, **kw) -> None:
         if self.writer is None:
@@ -41,11 +53,14 @@ class ProgressLogger(Logger):
                         learn_time=learn_time, **kw)
         rew = statistics.mean(self.rewbuffer) if self.rewbuffer else float("nan")
         length = statistics.mean(self.lenbuffer) if self.lenbuffer else float("nan")
+        self.elapsed_s += collect_time + learn_time
         print(f"it {it:5d}/{total_it} | {steps / (collect_time + learn_time):7.0f} steps/s "
               f"(collect {collect_time:.2f}s, learn {learn_time:.2f}s) | reward {rew:7.3f} | ep len {length:6.1f} | "
               f"lin-vel err {np.mean(err) if err else float('nan'):.3f} m/s | "
               f"tracking {np.mean(ratio) if ratio else float('nan'):.3f} | "
-              f"std {kw['action_std'].mean().item():.3f}", flush=True)
+              f"std {kw['action_std'].mean().item():.3f} | {self.elapsed_s / 60:6.2f} min", flush=True)
+        if self.max_minutes is not None and self.elapsed_s >= 60.0 * self.max_minutes:
+            raise TimeBudgetReached(it)
 
 
 def set_threads(cfg: dict) -> None:
@@ -70,6 +85,11 @@ def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: in
                                    is_distributed=False, gpu_world_size=1, gpu_global_rank=0, device="cpu")
     runner.logger.git_status_repos = []  # rsl_rl would diff its own site-packages install; nothing to record there
     del old
+    if cfg["runner"].get("fused_adam", True) and rcfg["algorithm"].get("optimizer", "adam") == "adam":
+        # torch's CPU Adam defaults to a per-tensor Python loop; the fused kernel does the same update in one call
+        alg = runner.alg
+        params = itertools.chain(alg.actor.parameters(), alg.critic.parameters())
+        alg.optimizer = torch.optim.Adam(params, lr=alg.learning_rate, fused=True)
     if cfg["runner"].get("stand_init", True):
         init_action_mean(runner.alg.actor, standing_action(desc))
     return env, runner
@@ -83,8 +103,8 @@ def latest_checkpoint(run_dir: str | Path) -> Path | None:
 
 def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume: bool = False,
           terrain: str | None = None, out: str | Path | None = None, seed: int = 0,
-          overrides: dict | None = None) -> Path:
-    """Train a teacher; returns the run directory."""
+          overrides: dict | None = None, max_minutes: float | None = None) -> Path:
+    """Train a teacher; returns the run directory. ``max_minutes`` ends it earlier, by training time."""
     run_dir = Path(out) if out else Path("runs") / "teacher" / f"{robot}-{preset}"
     if resume:
         if not (run_dir / "config.toml").is_file():
@@ -118,7 +138,14 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
     print(f"unilegs-train: {desc.name}, preset {cfg['preset']}, terrain {cfg['terrain']['kind']}, "
           f"{env.num_envs} envs, obs {env.obs_dims}, {n} iterations -> {run_dir} (setup {time.time() - t0:.1f}s)",
           flush=True)
-    runner.learn(n, init_at_random_ep_len=not resume)
+    runner.logger.max_minutes = max_minutes
+    try:
+        runner.learn(n, init_at_random_ep_len=not resume)
+    except TimeBudgetReached:  # raised from the logger, before rsl_rl saved this iteration: save and close as it would
+        runner.save(str(run_dir / f"model_{runner.current_learning_iteration}.pt"))
+        runner.logger.stop_logging_writer()
+        print(f"unilegs-train: --max-minutes {max_minutes:g} reached after iteration "
+              f"{runner.current_learning_iteration}", flush=True)
     return run_dir
 
 

@@ -20,7 +20,7 @@ def go2():
 
 
 def small_cfg(**over):
-    cfg = load_config("cpu", {"env": {"num_envs": 8, "nthread": 1}})
+    cfg = load_config("cpu", {"env": {"num_envs": 8, "nthread": 1}, "terrain": {"kind": "flat"}})
     for k, v in over.items():
         cfg[k].update(v)
     return cfg
@@ -62,8 +62,11 @@ def test_same_seed_same_rollout_other_seed_differs(go2):
 
 
 def test_actor_frame_equals_the_sim_hal(go2):
-    """The same MuJoCo state gives the same frame through the env and through SimRobot (the runtime's HAL)."""
-    env = LocomotionEnv(go2, small_cfg())
+    """The same MuJoCo state gives the same frame through the env and through SimRobot (the runtime's HAL), with the
+    sensor randomisation (noise, encoder offsets, latency) off as in evaluation."""
+    from unilegs.training.evaluate import eval_config
+
+    env = LocomotionEnv(go2, eval_config("flat"), num_envs=8)
     sim = SimRobot(go2)
     rng = np.random.default_rng(0)
     qpos = home_qpos(go2, sim.model)
@@ -111,7 +114,8 @@ def test_fall_by_tilt_and_height_resets(go2):
     assert done[0] == 1 and done[1] == 1 and ex["time_outs"][0] == 0 and ex["time_outs"][1] == 0
     assert not done[2:].any()
     assert env.episode_length_buf[0] == 0 and env.episode_length_buf[2] == 11
-    assert env.qpos[0, 2] > 0.25 and abs(env.qpos[0, 3]) > 0.5     # reset: upright at the stand height again
+    w, x, y, z = env.qpos[0, 3:7]
+    assert env.qpos[0, 2] > 0.25 and 1 - 2 * (x * x + y * y) > 0.99  # reset: upright (any heading) at the stand height
 
 
 def test_timeouts(go2):
@@ -137,11 +141,10 @@ def test_domain_randomization_per_env(go2):
     np.testing.assert_allclose(fr, env.randomizer.friction)
     mass = env.batch.expanded("body_mass")[:, env.randomizer.trunk]
     assert len(np.unique(mass)) == 8
-    off = small_cfg(randomization={k: {"enabled": False} for k in
-                                   ("ground_friction", "link_mass", "joint_friction", "contact", "actuator_strength")})
-    env2 = LocomotionEnv(go2, off)
+    items = [k for k, v in load_config("cpu")["randomization"].items() if isinstance(v, dict) and "enabled" in v]
+    env2 = LocomotionEnv(go2, small_cfg(randomization={k: {"enabled": False} for k in items}))
     assert env2.batch.expanded("geom_friction") is None and np.all(env2.randomizer.strength == 1.0)
-    assert not env.randomizer.noisy  # observation noise is off unless configured
+    assert env.randomizer.noisy and not env2.randomizer.noisy  # the cpu preset trains with observation noise
 
 
 def test_quat_rotate_inverse():
