@@ -39,6 +39,7 @@ from collections.abc import Sequence
 import numpy as np
 import zenoh
 
+from unilegs.checks import number
 from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.hal.go2.messages import (
     GO2_LEGS,
@@ -54,6 +55,8 @@ from unilegs.hal.go2.messages import (
 from unilegs.hal.go2.transport import ZenohOptions, open_session
 
 _SC = LOWSTATE_COLS
+CLOCK_DRIFT = 2e-4
+"""s/s the robot-to-local clock offset may grow by (twice a typical crystal's 100 ppm)."""
 
 
 def sdk_index_map(joint_names: Sequence[str]) -> np.ndarray:
@@ -85,9 +88,18 @@ class Go2Hal(HardwareInterface):
         contact_threshold: float = 20.0,
         owner_check_s: float = 0.2,
         close_damp_s: float = 0.2,
+        max_state_age_s: float | None = 0.04,
     ) -> None:
-        if cmd_rate_hz <= 0 or damp_kd <= 0:
-            raise ValueError("cmd_rate_hz and damp_kd must be positive")
+        number("cmd_rate_hz", cmd_rate_hz, 0.0, 2000.0, lo_open=True, unit="Hz")
+        number("damp_kd", damp_kd, 0.0, 100.0, lo_open=True)
+        for name, value in (("state_timeout_s", state_timeout_s), ("command_timeout_s", command_timeout_s),
+                            ("max_state_age_s", max_state_age_s)):
+            if value is not None:
+                number(name, value, 0.0, 60.0, lo_open=True, unit="s")
+        for name, value in (("connect_timeout_s", connect_timeout_s), ("owner_check_s", owner_check_s),
+                            ("close_damp_s", close_damp_s)):
+            number(name, value, 0.0, 600.0, unit="s")
+        number("contact_threshold", contact_threshold, 0.0, 32767.0)
         self.joint_names = tuple(joint_names)
         self._idx = sdk_index_map(self.joint_names)
         legs = list(dict.fromkeys(n.split("_")[0] for n in self.joint_names))  # description leg order
@@ -101,6 +113,10 @@ class Go2Hal(HardwareInterface):
         self.contact_threshold = contact_threshold
         self.owner_check_s = owner_check_s
         self.close_damp_s = close_damp_s
+        self.max_state_age_s = max_state_age_s
+        # how long the state age may stay above its bound: longer than a scheduler stall of this process (after one,
+        # the queued frames are processed within milliseconds and the age drops back), short enough for 0.5 s
+        self.state_age_hold_s = None if max_state_age_s is None else 2.5 * max_state_age_s
         self.lifecycle = Lifecycle.UNCONFIGURED
         self.session_id = os.urandom(16)  # tags our LowCmd samples (zenoh attachment)
 
@@ -110,6 +126,11 @@ class Go2Hal(HardwareInterface):
         self._seq = 0
         self._first_state = threading.Event()
         self._foreign_t = -1e9
+        self._tick_ms: int | None = None  # the robot's tick, unwrapped (u32 ms wraps after 49.7 days)
+        self._offset: float | None = None  # local clock - robot clock, the least-delayed frame's (drift allowed)
+        self._offset_t = 0.0
+        self._sample_t = 0.0  # local time at which the newest state was sampled on the robot (estimated)
+        self._late_since: float | None = None
         self._stats: dict = self._fresh_stats()
 
         self._cmd_lock = threading.Lock()  # guards the target frame and every put
@@ -127,8 +148,8 @@ class Go2Hal(HardwareInterface):
     @staticmethod
     def _fresh_stats() -> dict:
         return {
-            "frames": 0, "repeated_tick": 0, "bad_size": 0, "bad_header": 0, "bad_head": 0, "bad_crc": 0,
-            "last_bad_frame": "",
+            "frames": 0, "repeated_tick": 0, "old_tick": 0, "bad_size": 0, "bad_header": 0, "bad_head": 0,
+            "bad_crc": 0, "last_bad_frame": "", "late_frames": 0, "state_age_ms": 0.0, "max_state_age_ms": 0.0,
             "published": 0, "foreign_lowcmd": 0, "faults": [],
         }  # fmt: skip
 
@@ -153,10 +174,7 @@ class Go2Hal(HardwareInterface):
     def open(self) -> None:
         if self.lifecycle is not Lifecycle.UNCONFIGURED:
             raise HalStateError(f"open() needs UNCONFIGURED, the HAL is {self.lifecycle.value}")
-        try:
-            self._session = open_session(self.opts)
-        except ConnectionError as e:
-            raise HalError(str(e)) from e
+        self._session = self._open_session()
         s = self._session
         self._subs = [
             s.declare_subscriber(self.opts.lowstate_key, self._on_state),
@@ -176,6 +194,26 @@ class Go2Hal(HardwareInterface):
         self._thread = threading.Thread(target=self._republish_loop, name="go2-lowcmd", daemon=True)
         self._thread.start()
         self.lifecycle = Lifecycle.INACTIVE
+
+    def _open_session(self) -> zenoh.Session:
+        """A client session fails at once while the robot side is not up (a peer would retry by itself): retry
+        until ``connect_timeout_s``."""
+        deadline = time.monotonic() + self.connect_timeout_s
+        while True:
+            try:
+                return open_session(self.opts)
+            except ConnectionError as e:
+                if time.monotonic() >= deadline:
+                    raise HalError(f"{e}. {self._no_state_message(opened=False)}") from e
+            time.sleep(0.25)
+
+    def state_age(self, now: float | None = None) -> float:
+        """Estimated age of the newest state: local time now minus when the robot sampled it (its tick mapped to the
+        local clock through the least-delayed frame seen). A steady delay from the very first frame is invisible
+        (it is taken for the clock offset); one that starts later, or any gap, is not."""
+        now = time.monotonic() if now is None else now
+        with self._state_lock:
+            return now - self._sample_t
 
     def read(self) -> RobotState | None:
         with self._state_lock:
@@ -221,6 +259,12 @@ class Go2Hal(HardwareInterface):
             raise HalError(
                 f"LowState on {self.opts.lowstate_key} is stale ({age * 1e3:.0f} ms old, limit "
                 f"{self.state_timeout_s * 1e3:.0f} ms); refusing to enable"
+            )
+        age = self.state_age()
+        if self.max_state_age_s is not None and age > self.max_state_age_s:
+            raise HalError(
+                f"LowState on {self.opts.lowstate_key} arrives late (sampled {age * 1e3:.0f} ms ago by the robot's "
+                f"tick, limit {self.max_state_age_s * 1e3:.0f} ms); refusing to enable"
             )
         with self._cmd_lock:
             self._set_damping_frame()
@@ -321,9 +365,24 @@ class Go2Hal(HardwareInterface):
         last_write = self._last_write
         if self.state_timeout_s is not None and state_age > self.state_timeout_s:
             self._fault(f"LowState stale for {state_age * 1e3:.0f} ms")
+        elif self._link_late(now):
+            self._fault(f"LowState late: the newest state was sampled {self.state_age(now) * 1e3:.0f} ms ago by the "
+                        f"robot's tick, above {self.max_state_age_s * 1e3:.0f} ms for "
+                        f"{self.state_age_hold_s * 1e3:.0f} ms (a slow or congested link)")
         elif self.command_timeout_s is not None and last_write is not None:
             if now - last_write > self.command_timeout_s:
                 self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
+
+    def _link_late(self, now: float) -> bool:
+        """True once the state age has stayed above ``max_state_age_s`` for ``state_age_hold_s``."""
+        if self.max_state_age_s is None:
+            return False
+        if self.state_age(now) <= self.max_state_age_s:
+            self._late_since = None
+            return False
+        if self._late_since is None:
+            self._late_since = now
+        return now - self._late_since > self.state_age_hold_s
 
     def _fault(self, why: str) -> None:
         self.last_fault, self.last_fault_t = why, time.monotonic()
@@ -341,15 +400,39 @@ class Go2Hal(HardwareInterface):
                 self._stats["last_bad_frame"] = str(e)
             return
         with self._state_lock:
-            if self._state is not None and st.tick == self._state.tick:
+            step = 1 if self._tick_ms is None else (st.tick - self._tick_ms) % (1 << 32)
+            if step == 0:
                 # Not fresh: the robot's ms tick did not move (a frozen sender, or a duplicated sample). Neither seq
                 # nor the state time advances, so both watchdogs see the state go stale.
                 self._stats["repeated_tick"] += 1
                 return
+            if step >= 1 << 31:  # older than the newest state (a reordered or replayed frame, a rebooted robot)
+                self._stats["old_tick"] += 1
+                return
+            self._tick_ms = st.tick if self._tick_ms is None else self._tick_ms + step
+            self._track_age(t)
             self._state, self._state_t = st, t
             self._seq += 1
             self._stats["frames"] += 1
         self._first_state.set()
+
+    def _track_age(self, t: float) -> None:
+        """Map the robot's tick onto the local clock (caller holds _state_lock). The offset is the smallest
+        local-minus-robot time seen: the least-delayed frame. It may creep up by ``CLOCK_DRIFT`` (two crystals drift
+        apart by up to ~100 ppm), so a steady delay that starts mid-run shows as age for minutes, not forever."""
+        robot_t = self._tick_ms / 1e3
+        offset = t - robot_t
+        if self._offset is None:
+            self._offset = offset
+        else:
+            self._offset = min(self._offset + CLOCK_DRIFT * (t - self._offset_t), offset)
+        self._offset_t = t
+        self._sample_t = robot_t + self._offset
+        age_ms = (t - self._sample_t) * 1e3
+        self._stats["state_age_ms"] = round(age_ms, 3)
+        self._stats["max_state_age_ms"] = round(max(self._stats["max_state_age_ms"], age_ms), 3)
+        if self.max_state_age_s is not None and age_ms > self.max_state_age_s * 1e3:
+            self._stats["late_frames"] += 1
 
     def _on_lowcmd(self, sample: zenoh.Sample) -> None:
         att = sample.attachment
@@ -358,16 +441,20 @@ class Go2Hal(HardwareInterface):
         with self._state_lock:
             self._foreign_t = time.monotonic()
             self._stats["foreign_lowcmd"] += 1
+        if self.lifecycle is Lifecycle.ACTIVE:  # a second commander appeared while we drive the robot
+            self._fault(f"another process is publishing {self.opts.lowcmd_key} while we command the robot "
+                        "(a second controller); damping")
 
-    def _no_state_message(self) -> str:
+    def _no_state_message(self, opened: bool = True) -> str:
         key, st = self.opts.lowstate_key, self.stats
         bad = {k: st[k] for k in ("bad_size", "bad_header", "bad_head", "bad_crc") if st[k]}
         scope = f" --scope {self.opts.prefix}" if self.opts.prefix else ""
         prefix = f" --key-prefix {self.opts.prefix}" if self.opts.prefix else ""
         why = f"; frames did arrive but were rejected {bad} (last: {st['last_bad_frame']})" if bad else ""
+        head = (f"no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s "
+                f"({self.opts.describe()}){why}" if opened else "Nothing answered")
         return (
-            f"no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s "
-            f"({self.opts.describe()}){why}. For a local test start the emulator: `unilegs-emulate go2` "
+            f"{head}. For a local test start the emulator: `unilegs-emulate go2` "
             f"(it serves tcp/127.0.0.1:{self.opts.port}). For the robot run zenoh-bridge-dds on it "
             f"(`zenoh-bridge-dds -d 0{scope} -l tcp/<robot-ip>:{self.opts.port} --no-multicast-scouting "
             f"--allow 'rt/lowstate|rt/lowcmd'`) and connect with "

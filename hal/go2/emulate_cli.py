@@ -8,7 +8,9 @@
 Faults (``--fault NAME[=VALUE]@SECONDS``, repeatable): drop=P, delay=MS, duplicate=P, corrupt=P, freeze, nan, silence.
 
 ``--report-every S`` prints one JSON line every S seconds (and a last one, ``"final": true``, at exit): time since
-start, trunk height, the largest kp of the last LowCmd, the remote keys held, the faults on, and the counters
+start, trunk height, trunk position ``pos`` (world x, y, z, m), ``yaw`` (rad), ``v_heading`` (forward, left velocity
+in the heading frame, m/s), ``yaw_rate`` (rad/s), the largest kp of the last LowCmd, the remote keys held, the faults
+on, and the counters
 (``lowcmd_kp_after_damp``: stiff commands received after the controller went to damping; must stay 0).
 """
 
@@ -97,8 +99,9 @@ def report(emu: Go2Emulator, t: float, final: bool = False) -> str:
     """One JSON status line (see ``--report-every``)."""
     remote = emu.remote.at(t)
     faults = {k: v for k, v in dataclasses.asdict(emu.faults).items() if v}
-    line = {"t": round(t, 3), "base_height": round(emu.base_height, 4), "kp_max": emu.stats["last_kp_max"],
-            "keys": [k for k, down in remote.buttons.items() if down], "faults": faults, "stats": dict(emu.stats)}
+    line = {"t": round(t, 3), "base_height": round(emu.base_height, 4), **emu.trunk_motion(),
+            "kp_max": emu.stats["last_kp_max"], "keys": [k for k, down in remote.buttons.items() if down],
+            "faults": faults, "stats": dict(emu.stats)}
     if final:
         line["final"] = True
     return json.dumps(line)

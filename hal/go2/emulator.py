@@ -22,6 +22,7 @@ import time
 from collections import deque
 from dataclasses import dataclass, field
 
+import mujoco
 import numpy as np
 
 from unilegs.hal.base import JointCommand
@@ -108,6 +109,7 @@ class Go2Emulator:
         self._timed_out = True
         self._frozen: bytes | None = None
         self._delayed: deque[tuple[float, bytes]] = deque()
+        self._tick = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._session = None
@@ -206,7 +208,10 @@ class Go2Emulator:
         s = self.robot.state()
         d = self.robot.data
         idx = self.sdk_to_desc
-        msg.tick = int(round(self.robot.time * 1000.0))
+        # the robot's ms clock at sampling, as on a Go2: wall time, not simulated time (physics that falls behind
+        # must not read as a late link), strictly increasing (two samples within one ms must not look repeated)
+        self._tick = max(self._tick + 1, int((now - self.t0) * 1000.0))
+        msg.tick = self._tick & 0xFFFFFFFF
         msg.q[:12], msg.dq[:12], msg.tau_est[:12] = s.q[idx], s.dq[idx], s.tau_est[idx]
         msg.mode[:12] = MODE_SERVO
         msg.quaternion[:] = s.quat
@@ -260,6 +265,22 @@ class Go2Emulator:
     @property
     def base_height(self) -> float:
         return self.robot.base_height
+
+    def trunk_motion(self) -> dict:
+        """Ground truth for reports: trunk position (world, m), heading, velocity in the heading frame (forward,
+        left; m/s) and yaw rate (rad/s, world z)."""
+        qpos, qvel = self.robot.data.qpos[:7].copy(), self.robot.data.qvel[:6].copy()  # a report: a torn read is fine
+        w, x, y, z = qpos[3:7]
+        yaw = float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        c, s_ = np.cos(yaw), np.sin(yaw)
+        vx, vy = qvel[0], qvel[1]  # world frame for a free joint
+        # angular velocity of a free joint is in the body frame: rotate it to the world to read the yaw rate
+        rot = np.empty(9)
+        mujoco.mju_quat2Mat(rot, qpos[3:7])
+        wz = float((rot.reshape(3, 3) @ qvel[3:6])[2])
+        return {"pos": [round(float(v), 4) for v in qpos[:3]], "yaw": round(yaw, 4),
+                "v_heading": [round(float(c * vx + s_ * vy), 4), round(float(-s_ * vx + c * vy), 4)],
+                "yaw_rate": round(wz, 4)}
 
     def current_command(self) -> tuple[JointCommand, bool]:
         """The command being applied now and whether it is the timeout damping."""

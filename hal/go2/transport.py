@@ -38,7 +38,11 @@ class ZenohOptions:
     """How to reach the robot (or emulator) over zenoh.
 
     Attributes:
-        mode: "peer" (default; talks directly to the bridge) or "client" (through a zenoh router).
+        mode: "client" or "peer"; None (default) = "client" for the controller, "peer" for the side that serves.
+            Why client: a zenoh peer does not forward between two other peers, so with a controller in peer mode a
+            second controller connected to the same bridge (peer mode, gossip off) is invisible to our LowCmd monitor;
+            the bridge (or emulator) routes for its clients, so a client sees every other publisher of ``rt/lowcmd``
+            reaching the robot, which is what the owner check and the second-commander watchdog need.
         connect: endpoints to connect to; None = ``tcp/127.0.0.1:<port>`` for the controller side, none for the
             robot side (``serve=True``).
         listen: endpoints to listen on; None = ``tcp/127.0.0.1:<port>`` for the robot side, none for the controller.
@@ -50,7 +54,7 @@ class ZenohOptions:
         gossip: None = off unless the file turns it on.
     """
 
-    mode: Literal["peer", "client"] = "peer"
+    mode: Literal["peer", "client"] | None = None
     connect: tuple[str, ...] | None = None
     listen: tuple[str, ...] | None = None
     port: int = DEFAULT_PORT
@@ -73,10 +77,15 @@ class ZenohOptions:
     def lowcmd_key(self) -> str:
         return self.key(LOWCMD_KEY)
 
+    @property
+    def effective_mode(self) -> str:
+        return self.mode or ("peer" if self.serve else "client")
+
     def describe(self) -> str:
         """Where this session will go, for error messages."""
         conf = build_config(self)
-        return f"mode {self.mode}, connect {_get(conf, 'connect/endpoints')}, listen {_get(conf, 'listen/endpoints')}"
+        return (f"mode {self.effective_mode}, connect {_get(conf, 'connect/endpoints')}, "
+                f"listen {_get(conf, 'listen/endpoints')}")
 
 
 def _get(conf: zenoh.Config, key: str) -> object:
@@ -85,7 +94,8 @@ def _get(conf: zenoh.Config, key: str) -> object:
 
 def build_config(opts: ZenohOptions) -> zenoh.Config:
     """A ``zenoh.Config`` from the file (if any), the explicit options over it, then the safe defaults."""
-    if opts.mode not in ("peer", "client"):
+    mode = opts.effective_mode
+    if mode not in ("peer", "client"):
         raise ValueError(f"zenoh mode must be 'peer' or 'client', got {opts.mode!r}")
     conf = zenoh.Config.from_file(str(opts.config_file)) if opts.config_file else zenoh.Config()
     pristine = zenoh.Config()
@@ -97,10 +107,10 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
         if explicit or unset(key):
             conf.insert_json5(key, json.dumps(value))
 
-    put("mode", opts.mode, True)
+    put("mode", mode, True)
     default_connect = [] if opts.serve else [loopback(opts.port)]
     default_listen = [loopback(opts.port)] if opts.serve else []
-    if opts.mode == "client":
+    if mode == "client":
         default_listen = []
     connect, listen = opts.connect, opts.listen
     put("connect/endpoints", list(connect) if connect is not None else default_connect, connect is not None)
@@ -120,3 +130,29 @@ def open_session(opts: ZenohOptions) -> zenoh.Session:
         return zenoh.open(conf)
     except Exception as e:  # zenoh.ZError and pyo3 panics alike
         raise ConnectionError(f"cannot open a zenoh session ({opts.describe()}): {e}") from e
+
+
+_LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")
+
+
+def link_warning(opts: ZenohOptions) -> str | None:
+    """Why this link may let a second commander reach the robot, or None when it is loopback only or mutual TLS
+    (the only zenoh setup under which the robot's access control can tell our controller from anyone else)."""
+    conf = build_config(opts)
+    endpoints = [str(e) for e in (_get(conf, "connect/endpoints") or []) + (_get(conf, "listen/endpoints") or [])]
+    remote = [e for e in endpoints if _host(e) not in _LOOPBACK_HOSTS]
+    if not remote:
+        return None
+    tls = _get(conf, "transport/link/tls") or {}
+    mtls = bool(tls.get("enable_mtls")) and bool(tls.get("connect_certificate") or tls.get("connect_certificate_base64"))
+    if mtls and all(e.startswith(("tls/", "quic/")) for e in remote):
+        return None
+    return (f"the zenoh link {', '.join(remote)} is neither loopback nor mutual TLS: anyone who can reach it can "
+            "publish rt/lowcmd to the robot (we detect a second commander only when its samples reach us). Use mutual "
+            "TLS with access control on the robot (hal/README.md, 'Secure defaults')")
+
+
+def _host(endpoint: str) -> str:
+    """``tcp/192.168.123.18:7447#iface=eth0`` -> ``192.168.123.18``."""
+    addr = endpoint.split("/", 1)[-1].split("#", 1)[0].split("?", 1)[0]
+    return addr.rsplit(":", 1)[0] if addr.count(":") == 1 or addr.startswith("[") else addr
