@@ -34,11 +34,13 @@ class VelocityProbe:
 
     def tick(self, t: float, record: dict) -> None:
         d = self.hal.robot.data
-        w, x, y, z = d.qpos[3:7]
+        with self.hal._lock:  # real time: the physics thread steps this data
+            qpos, qvel = d.qpos[:7].copy(), d.qvel[:6].copy()
+        w, x, y, z = qpos[3:7]
         yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
         c, s = np.cos(yaw), np.sin(yaw)
-        vx, vy = d.qvel[0], d.qvel[1]
-        self.samples.append((record["mode"], c * vx + s * vy, -s * vx + c * vy, d.qvel[5], float(d.qpos[2])))
+        vx, vy = qvel[0], qvel[1]
+        self.samples.append((record["mode"], c * vx + s * vy, -s * vx + c * vy, qvel[5], float(qpos[2])))
 
     def event(self, t: float, kind: str, detail: str) -> None:
         pass
@@ -59,6 +61,8 @@ def main() -> None:
     ap.add_argument("--from-spawn", action="store_true", help="skip PASSIVE and the 2 s stand (start like training)")
     ap.add_argument("--model", choices=["builtin", "menagerie"], default="builtin", help="MuJoCo model of the robot")
     ap.add_argument("--cmd", action="append", help="vx,vy,wz (repeatable; default: four fixed commands)")
+    ap.add_argument("--realtime", action="store_true", help="physics in its own thread in real time, as unilegs-run "
+                                                             "runs it (default: lockstep, deterministic)")
     args = ap.parse_args()
     desc = load_robot(args.robot)
     policy = OnnxPolicy.load(args.policy, desc)
@@ -66,7 +70,7 @@ def main() -> None:
     print(f"{args.policy} on {desc.name}, {'from spawn' if args.from_spawn else 'after PASSIVE + STAND'}")
     commands = [tuple(float(v) for v in c.split(",")) for c in args.cmd] if args.cmd else COMMANDS
     for cmd in commands:
-        hal = SimHal(desc, model=args.model, realtime=False)
+        hal = SimHal(desc, model=args.model, realtime=args.realtime)
         hal.open()
         cfg = LoopConfig(duration_s=sum(pre) + args.seconds, passive_s=pre[0], stand_s=pre[1], walk_after_s=pre[2])
         probe = VelocityProbe(hal)

@@ -115,6 +115,49 @@ def test_run_refuses_a_wrapped_file_on_another_robot(wrapped, capsys):
     assert "wrapped for robot 'go2', not 'a1'" in _cli_error(capsys, rc, run_cli.EXIT_REFUSED)
 
 
+def _retagged(wrapped, tmp_path, edit):
+    """A copy of the wrapped file whose layout metadata was edited (a file that lies about itself)."""
+    import json
+
+    model = onnx.load(str(wrapped))
+    meta = {p.key: p.value for p in model.metadata_props}
+    layout = json.loads(meta["unilegs.layout"])
+    edit(layout, meta)
+    meta["unilegs.layout"] = json.dumps(layout)
+    del model.metadata_props[:]
+    onnx.helper.set_model_props(model, meta)
+    out = tmp_path / "retagged.onnx"
+    onnx.save(model, str(out))
+    return out
+
+
+def test_run_refuses_a_file_whose_layout_does_not_match_its_input(wrapped, tmp_path, capsys):
+    mjlab = json_layout("mjlab_velocity_go2")
+
+    def to_mjlab(layout, meta):
+        layout.update(mjlab)
+        meta["unilegs.obs_size"] = "45"
+    bad = _retagged(wrapped, tmp_path, to_mjlab)
+    rc = run_cli.main(["--hal", "sim", "--robot", "go2", "--policy", str(bad), "--lockstep", "--duration", "1"])
+    assert "does not end in obs_size 45" in _cli_error(capsys, rc, run_cli.EXIT_REFUSED)
+
+
+def test_run_refuses_a_file_naming_an_unknown_joint(wrapped, tmp_path, capsys):
+    def typo(layout, meta):
+        layout["joint_names"][0] = "FL_hip_jiont"
+    bad = _retagged(wrapped, tmp_path, typo)
+    rc = run_cli.main(["--hal", "sim", "--robot", "go2", "--policy", str(bad), "--lockstep", "--duration", "1"])
+    assert "['FL_hip_jiont'] not in robot go2" in _cli_error(capsys, rc, run_cli.EXIT_REFUSED)
+
+
+def json_layout(name):
+    import json
+
+    from unilegs.robot import load_robot
+
+    return json.loads(load_layout(name).resolve(load_robot("go2")).to_json())
+
+
 def test_loop_faults_when_the_state_lacks_base_lin_vel(wrapped, go2):
     """Defence in depth: a backend that passes the CLI check but sends no velocity damps, never runs blind."""
     from helpers import lockstep_loop
