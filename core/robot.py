@@ -16,11 +16,17 @@ import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
+from string import Formatter
 from typing import Any
 
 import numpy as np
 
+from unilegs.checks import unknown_keys
+
 ROBOTS_PACKAGE = "unilegs.configs"
+# Sanity bounds for a description's numbers: far beyond any legged robot, near enough to refuse a typo (1e6 m) that
+# would hang the simulator or a real controller. Lengths in m, masses in kg, angles in rad.
+MAX_LENGTH, MAX_MASS, MAX_ANGLE, MAX_FILE_BYTES = 5.0, 1000.0, 4 * math.pi, 1 << 20
 JOINT_MARGIN = 0.05
 """rad the runtime keeps joint targets clear of each mechanical limit (``unilegs.contract.TargetLimits``)."""
 
@@ -192,7 +198,15 @@ def load_robot(name_or_path: str | Path) -> RobotDescription:
     if not path.is_file():
         raise DescriptionError(f"robot description file not found: {path}")
     try:
-        raw = tomllib.loads(path.read_text())
+        data = path.read_bytes()
+    except OSError as e:
+        raise DescriptionError(f"cannot read robot description {path}: {e.strerror or e}") from e
+    if len(data) > MAX_FILE_BYTES:
+        raise DescriptionError(f"{path}: {len(data)} bytes is not a robot description (limit {MAX_FILE_BYTES})")
+    try:
+        raw = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise DescriptionError(f"{path}: not UTF-8 text (byte 0x{data[e.start]:02x} at offset {e.start})") from None
     except tomllib.TOMLDecodeError as e:
         raise DescriptionError(f"{path}: not valid TOML: {e}") from e
     try:
@@ -202,20 +216,39 @@ def load_robot(name_or_path: str | Path) -> RobotDescription:
 
 
 class _Fields:
-    """Typed access to a TOML table that names the offending field on error."""
+    """Typed access to a TOML table that names the offending field on error.
 
-    def __init__(self, table: Any, where: str) -> None:
+    Every key the loader asks for (present or not) is remembered, and every table opened is listed in ``registry``;
+    ``refuse_unknown`` then refuses any key nobody asked for, so a typo (``dampkd``) is an error with a did-you-mean
+    instead of a silently used default."""
+
+    def __init__(self, table: Any, where: str, registry: list[_Fields] | None = None) -> None:
         if not isinstance(table, dict):
             raise DescriptionError(f"{where or 'top level'} must be a table")
         self.t, self.where = table, where
+        self.asked: set[str] = set()
+        self.registry = [] if registry is None else registry
+        self.registry.append(self)
 
     def _key(self, key: str) -> str:
         return f"{self.where}.{key}" if self.where else key
 
+    def declare(self, *keys: str) -> None:
+        """Keys that are valid here even when this file never needs them (a shared default every leg overrides)."""
+        self.asked.update(keys)
+
+    def refuse_unknown(self) -> None:
+        for f in self.registry:
+            msg = unknown_keys(f.where, list(f.t), f.asked)
+            if msg:
+                raise DescriptionError(msg)
+
     def has(self, key: str) -> bool:
+        self.asked.add(key)
         return key in self.t
 
     def get(self, key: str, default: Any = ...) -> Any:
+        self.asked.add(key)
         if key not in self.t:
             if default is ...:
                 raise DescriptionError(f"missing field {self._key(key)}")
@@ -228,7 +261,8 @@ class _Fields:
             raise DescriptionError(f"{self._key(key)} must be a non-empty string, got {v!r}")
         return v
 
-    def number(self, key: str, default: Any = ..., *, positive: bool = False, nonneg: bool = False) -> float:
+    def number(self, key: str, default: Any = ..., *, positive: bool = False, nonneg: bool = False,
+               hi: float | None = None) -> float:
         v = self.get(key, default)
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise DescriptionError(f"{self._key(key)} must be a finite number, got {v!r}")
@@ -236,9 +270,12 @@ class _Fields:
             raise DescriptionError(f"{self._key(key)} must be > 0, got {v!r}")
         if nonneg and v < 0:
             raise DescriptionError(f"{self._key(key)} must be >= 0, got {v!r}")
+        if hi is not None and v > hi:  # a 1e6 m thigh once hung the simulator instead of failing here
+            raise DescriptionError(f"{self._key(key)} = {v!r} is beyond any legged robot (at most {hi:g})")
         return float(v)
 
-    def vector(self, key: str, n: int, default: Any = ..., *, positive: bool = False) -> tuple[float, ...]:
+    def vector(self, key: str, n: int, default: Any = ..., *, positive: bool = False,
+               bound: float | None = None) -> tuple[float, ...]:
         v = self.get(key, default)
         ok = isinstance(v, list | tuple) and len(v) == n
         ok = ok and all(not isinstance(x, bool) and isinstance(x, int | float) and math.isfinite(x) for x in v)
@@ -246,14 +283,17 @@ class _Fields:
             raise DescriptionError(f"{self._key(key)} must be a list of {n} finite numbers, got {v!r}")
         if positive and any(x <= 0 for x in v):
             raise DescriptionError(f"{self._key(key)} must be all > 0, got {v!r}")
+        if bound is not None and any(abs(x) > bound for x in v):
+            raise DescriptionError(f"{self._key(key)} = {v!r} is beyond any legged robot (each at most {bound:g} "
+                                   "in magnitude)")
         return tuple(float(x) for x in v)
 
     def table(self, key: str, default: Any = ...) -> _Fields:
-        return _Fields(self.get(key, default), self._key(key))
+        return _Fields(self.get(key, default), self._key(key), self.registry)
 
 
-def _interval(f: _Fields, key: str, default: Any = ...) -> tuple[float, float]:
-    lo, hi = f.vector(key, 2, default)
+def _interval(f: _Fields, key: str, default: Any = ..., bound: float = MAX_ANGLE) -> tuple[float, float]:
+    lo, hi = f.vector(key, 2, default, bound=bound)
     if not lo < hi:
         raise DescriptionError(f"{f._key(key)} must be [lower, upper] with lower < upper, got {[lo, hi]}")
     return lo, hi
@@ -271,7 +311,7 @@ def parse_robot(raw: dict, path: str = "<memory>") -> RobotDescription:
     joint_order = top.get("joint_order")
     if not (isinstance(joint_order, list) and len(joint_order) == 3 and all(isinstance(k, str) for k in joint_order)):
         raise DescriptionError(f"joint_order must list the 3 joint kinds of a leg, got {joint_order!r}")
-    name_format = top.string("joint_name_format", "{leg}_{joint}_joint")
+    name_format = _name_format(top.string("joint_name_format", "{leg}_{joint}_joint"))
     kinds = {k: joint_types.table(k) for k in joint_order}
 
     raw_legs = top.get("legs")
@@ -279,13 +319,14 @@ def parse_robot(raw: dict, path: str = "<memory>") -> RobotDescription:
         raise DescriptionError("legs must be an array of at least 2 [[legs]] tables")
     legs = []
     for i, raw_leg in enumerate(raw_legs):
-        legs.append(_parse_leg(_Fields(raw_leg, f"legs[{i}]"), leg_defaults, kinds, joint_order, name_format))
+        legs.append(_parse_leg(_Fields(raw_leg, f"legs[{i}]", top.registry), leg_defaults, kinds, joint_order,
+                               name_format))
     names = [j.name for leg in legs for j in leg.joints]
     if len(set(names)) != len(names):
         raise DescriptionError("joint names are not unique (check legs[].name and joint_name_format)")
 
     commands = top.table("commands", {})
-    command_ranges = {k: _interval(commands, k, d) for k, d in
+    command_ranges = {k: _interval(commands, k, d, bound=10.0) for k, d in
                       (("vx", [-1.0, 1.0]), ("vy", [-0.5, 0.5]), ("wz", [-1.0, 1.0]))}
     menagerie = top.get("menagerie", None)
     if menagerie is not None:
@@ -293,28 +334,31 @@ def parse_robot(raw: dict, path: str = "<memory>") -> RobotDescription:
         menagerie = {"robot": m.string("robot"), "entry": m.string("entry"), "base_body": m.string("base_body"),
                      "imu_site": m.string("imu_site", "imu"), "joint_format": m.string("joint_format", name_format)}
 
-    physics_hz = control.number("physics_hz", 200.0, positive=True)
-    control_hz = control.number("control_hz", 50.0, positive=True)
+    physics_hz = control.number("physics_hz", 200.0, positive=True, hi=10_000.0)
+    control_hz = control.number("control_hz", 50.0, positive=True, hi=1000.0)
     if abs(physics_hz / control_hz - round(physics_hz / control_hz)) > 1e-9:
         raise DescriptionError("control.physics_hz must be a whole multiple of control.control_hz")
     sources = top.get("sources", [])
     if not isinstance(sources, list) or not all(isinstance(s, str) for s in sources):
         raise DescriptionError("sources must be a list of strings")
-    return RobotDescription(
+    leg_defaults.declare("hip_to_thigh", *_GEOMETRY)  # shared values that every leg may override
+    for jt in kinds.values():
+        jt.declare("range", "action_range")
+    desc = RobotDescription(
         name=name,
         summary=top.string("summary", name),
         sources=tuple(sources),
-        trunk_size=trunk.vector("size", 3, positive=True),
-        trunk_mass=trunk.number("mass", positive=True),
-        trunk_inertia=trunk.vector("inertia", 3, positive=True),
-        trunk_com=trunk.vector("com", 3, [0.0, 0.0, 0.0]),
-        imu_pos=trunk.vector("imu_pos", 3, [0.0, 0.0, 0.0]),
-        base_height=stand.number("base_height", positive=True),
-        stand_kp=stand.number("kp", positive=True),
-        stand_kd=stand.number("kd", nonneg=True),
-        damp_kd=stand.number("damp_kd", 1.0, positive=True),
-        kp=control.number("kp", 20.0, positive=True),
-        kd=control.number("kd", 0.5, nonneg=True),
+        trunk_size=trunk.vector("size", 3, positive=True, bound=MAX_LENGTH),
+        trunk_mass=trunk.number("mass", positive=True, hi=MAX_MASS),
+        trunk_inertia=trunk.vector("inertia", 3, positive=True, bound=MAX_MASS),
+        trunk_com=trunk.vector("com", 3, [0.0, 0.0, 0.0], bound=MAX_LENGTH),
+        imu_pos=trunk.vector("imu_pos", 3, [0.0, 0.0, 0.0], bound=MAX_LENGTH),
+        base_height=stand.number("base_height", positive=True, hi=MAX_LENGTH),
+        stand_kp=stand.number("kp", positive=True, hi=10_000.0),
+        stand_kd=stand.number("kd", nonneg=True, hi=1000.0),
+        damp_kd=stand.number("damp_kd", 1.0, positive=True, hi=1000.0),
+        kp=control.number("kp", 20.0, positive=True, hi=10_000.0),
+        kd=control.number("kd", 0.5, nonneg=True, hi=1000.0),
         control_hz=control_hz,
         physics_hz=physics_hz,
         command_ranges=command_ranges,
@@ -322,22 +366,44 @@ def parse_robot(raw: dict, path: str = "<memory>") -> RobotDescription:
         menagerie=menagerie,
         path=path,
     )
+    top.refuse_unknown()
+    return desc
+
+
+_GEOMETRY = ("thigh_length", "calf_length", "foot_radius", "hip_mass", "thigh_mass", "calf_mass", "foot_mass")
+
+
+def _name_format(fmt: str) -> str:
+    """``joint_name_format`` must use exactly the fields {leg} and {joint} (each once at most), nothing else."""
+    try:
+        fields = [f for _, f, _, _ in Formatter().parse(fmt) if f is not None]
+    except ValueError as e:
+        raise DescriptionError(f"joint_name_format {fmt!r} is not a valid format string ({e}); "
+                               "write it like '{leg}_{joint}_joint'") from None
+    if sorted(fields) != ["joint", "leg"]:
+        raise DescriptionError(f"joint_name_format {fmt!r} must contain {{leg}} and {{joint}} once each and no other "
+                               f"field (found {fields}); write it like '{{leg}}_{{joint}}_joint'")
+    try:
+        fmt.format(leg="FR", joint="hip")
+    except (ValueError, KeyError, IndexError, AttributeError) as e:  # a format spec such as {leg:d}
+        raise DescriptionError(f"joint_name_format {fmt!r} cannot be filled with names ({e})") from None
+    return fmt
 
 
 def _parse_leg(f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_order: list[str],
                name_format: str) -> LegSpec:
     """One [[legs]] entry; geometry falls back to the shared [leg] table, mirrored in y for right-side legs."""
     name = f.string("name")
-    origin = f.vector("origin", 3)
+    origin = f.vector("origin", 3, bound=MAX_LENGTH)
 
     def geom(key: str, **kw: Any) -> float:
         src = f if f.has(key) else defaults
         return src.number(key, **kw)
 
     if f.has("hip_to_thigh"):
-        hip_to_thigh = f.vector("hip_to_thigh", 3)
+        hip_to_thigh = f.vector("hip_to_thigh", 3, bound=MAX_LENGTH)
     else:  # shared offset is written for a left leg (+y); mirror it for legs on the right (origin y < 0)
-        x, y, z = defaults.vector("hip_to_thigh", 3)
+        x, y, z = defaults.vector("hip_to_thigh", 3, bound=MAX_LENGTH)
         hip_to_thigh = (x, -y if origin[1] < 0 else y, z)
     default_pose = f.vector("default_pose", 3)
     ranges = f.table("ranges", {})
@@ -372,18 +438,19 @@ def _parse_leg(f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_o
         joints.append(JointSpec(
             name=name_format.format(leg=name, joint=kind), leg=name, kind=kind, axis=axis,
             lower=lower, upper=upper,
-            torque_limit=jt.number("torque_limit", positive=True),
-            velocity_limit=jt.number("velocity_limit", positive=True),
+            torque_limit=jt.number("torque_limit", positive=True, hi=10_000.0),
+            velocity_limit=jt.number("velocity_limit", positive=True, hi=1000.0),
             default=default, action_lower=a_lo, action_upper=a_hi,
-            armature=jt.number("armature", 0.01, nonneg=True),
-            damping=jt.number("damping", 0.0, nonneg=True),
-            frictionloss=jt.number("frictionloss", 0.0, nonneg=True),
+            armature=jt.number("armature", 0.01, nonneg=True, hi=100.0),
+            damping=jt.number("damping", 0.0, nonneg=True, hi=1000.0),
+            frictionloss=jt.number("frictionloss", 0.0, nonneg=True, hi=1000.0),
         ))
     return LegSpec(
         name=name, origin=origin, hip_to_thigh=hip_to_thigh,
-        thigh_length=geom("thigh_length", positive=True), calf_length=geom("calf_length", positive=True),
-        foot_radius=geom("foot_radius", positive=True),
-        hip_mass=geom("hip_mass", positive=True), thigh_mass=geom("thigh_mass", positive=True),
-        calf_mass=geom("calf_mass", positive=True), foot_mass=geom("foot_mass", positive=True),
+        thigh_length=geom("thigh_length", positive=True, hi=MAX_LENGTH),
+        calf_length=geom("calf_length", positive=True, hi=MAX_LENGTH),
+        foot_radius=geom("foot_radius", positive=True, hi=1.0),
+        hip_mass=geom("hip_mass", positive=True, hi=MAX_MASS), thigh_mass=geom("thigh_mass", positive=True, hi=MAX_MASS),
+        calf_mass=geom("calf_mass", positive=True, hi=MAX_MASS), foot_mass=geom("foot_mass", positive=True, hi=MAX_MASS),
         joints=tuple(joints),
     )

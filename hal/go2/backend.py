@@ -130,7 +130,7 @@ class Go2Hal(HardwareInterface):
         self._offset: float | None = None  # local clock - robot clock, the least-delayed frame's (drift allowed)
         self._offset_t = 0.0
         self._sample_t = 0.0  # local time at which the newest state was sampled on the robot (estimated)
-        self._late_since: float | None = None
+        self._timely_t = 0.0  # local arrival of the last frame within max_state_age_s of its sampling
         self._stats: dict = self._fresh_stats()
 
         self._cmd_lock = threading.Lock()  # guards the target frame and every put
@@ -196,16 +196,10 @@ class Go2Hal(HardwareInterface):
         self.lifecycle = Lifecycle.INACTIVE
 
     def _open_session(self) -> zenoh.Session:
-        """A client session fails at once while the robot side is not up (a peer would retry by itself): retry
-        until ``connect_timeout_s``."""
-        deadline = time.monotonic() + self.connect_timeout_s
-        while True:
-            try:
-                return open_session(self.opts)
-            except ConnectionError as e:
-                if time.monotonic() >= deadline:
-                    raise HalError(f"{e}. {self._no_state_message(opened=False)}") from e
-            time.sleep(0.25)
+        try:  # a client is retried until connect_timeout_s (the robot side may come up a moment later)
+            return open_session(self.opts, retry_s=self.connect_timeout_s)
+        except ConnectionError as e:
+            raise HalError(f"{e}. {self._no_state_message(opened=False)}") from e
 
     def state_age(self, now: float | None = None) -> float:
         """Estimated age of the newest state: local time now minus when the robot sampled it (its tick mapped to the
@@ -260,11 +254,10 @@ class Go2Hal(HardwareInterface):
                 f"LowState on {self.opts.lowstate_key} is stale ({age * 1e3:.0f} ms old, limit "
                 f"{self.state_timeout_s * 1e3:.0f} ms); refusing to enable"
             )
-        age = self.state_age()
-        if self.max_state_age_s is not None and age > self.max_state_age_s:
+        if self._link_late(time.monotonic()):
             raise HalError(
-                f"LowState on {self.opts.lowstate_key} arrives late (sampled {age * 1e3:.0f} ms ago by the robot's "
-                f"tick, limit {self.max_state_age_s * 1e3:.0f} ms); refusing to enable"
+                f"LowState on {self.opts.lowstate_key} arrives late (the last frame {self.stats['state_age_ms']:.0f} "
+                f"ms after the robot's tick, limit {self.max_state_age_s * 1e3:.0f} ms); refusing to enable"
             )
         with self._cmd_lock:
             self._set_damping_frame()
@@ -366,23 +359,23 @@ class Go2Hal(HardwareInterface):
         if self.state_timeout_s is not None and state_age > self.state_timeout_s:
             self._fault(f"LowState stale for {state_age * 1e3:.0f} ms")
         elif self._link_late(now):
-            self._fault(f"LowState late: the newest state was sampled {self.state_age(now) * 1e3:.0f} ms ago by the "
-                        f"robot's tick, above {self.max_state_age_s * 1e3:.0f} ms for "
-                        f"{self.state_age_hold_s * 1e3:.0f} ms (a slow or congested link)")
+            self._fault(f"LowState late: every frame for {self.state_age_hold_s * 1e3:.0f} ms arrived more than "
+                        f"{self.max_state_age_s * 1e3:.0f} ms after the robot's tick said it was sampled (last "
+                        f"{self.stats['state_age_ms']:.0f} ms): a slow or congested link")
         elif self.command_timeout_s is not None and last_write is not None:
             if now - last_write > self.command_timeout_s:
                 self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
 
     def _link_late(self, now: float) -> bool:
-        """True once the state age has stayed above ``max_state_age_s`` for ``state_age_hold_s``."""
+        """True when frames keep arriving but none within ``max_state_age_s`` of its sampling for
+        ``state_age_hold_s`` (no frames at all is the stale-state watchdog's case, with its own limit). A stall of
+        this process is not a late link: the frames queued meanwhile are processed together and the newest of them
+        is timely again."""
         if self.max_state_age_s is None:
             return False
-        if self.state_age(now) <= self.max_state_age_s:
-            self._late_since = None
-            return False
-        if self._late_since is None:
-            self._late_since = now
-        return now - self._late_since > self.state_age_hold_s
+        with self._state_lock:
+            timely, last = self._timely_t, self._state_t
+        return now - timely > self.state_age_hold_s and now - last < self.state_age_hold_s
 
     def _fault(self, why: str) -> None:
         self.last_fault, self.last_fault_t = why, time.monotonic()
@@ -433,6 +426,8 @@ class Go2Hal(HardwareInterface):
         self._stats["max_state_age_ms"] = round(max(self._stats["max_state_age_ms"], age_ms), 3)
         if self.max_state_age_s is not None and age_ms > self.max_state_age_s * 1e3:
             self._stats["late_frames"] += 1
+        else:
+            self._timely_t = t
 
     def _on_lowcmd(self, sample: zenoh.Sample) -> None:
         att = sample.attachment
@@ -452,7 +447,8 @@ class Go2Hal(HardwareInterface):
         prefix = f" --key-prefix {self.opts.prefix}" if self.opts.prefix else ""
         why = f"; frames did arrive but were rejected {bad} (last: {st['last_bad_frame']})" if bad else ""
         head = (f"no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s "
-                f"({self.opts.describe()}){why}" if opened else "Nothing answered")
+                f"({self.opts.describe()}){why}" if opened else
+                f"so no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s")
         return (
             f"{head}. For a local test start the emulator: `unilegs-emulate go2` "
             f"(it serves tcp/127.0.0.1:{self.opts.port}). For the robot run zenoh-bridge-dds on it "

@@ -101,7 +101,7 @@ def report(emu: Go2Emulator, t: float, final: bool = False) -> str:
     faults = {k: v for k, v in dataclasses.asdict(emu.faults).items() if v}
     line = {"t": round(t, 3), "base_height": round(emu.base_height, 4), **emu.trunk_motion(),
             "kp_max": emu.stats["last_kp_max"], "keys": [k for k, down in remote.buttons.items() if down],
-            "faults": faults, "stats": dict(emu.stats)}
+            "faults": faults, "stats": {**emu.stats, "lowcmd_sources": dict(emu.stats["lowcmd_sources"])}}
     if final:
         line["final"] = True
     return json.dumps(line)

@@ -98,10 +98,11 @@ class Go2Emulator:
         self.rng = random.Random(seed)
         # lowcmd_kp: valid LowCmd frames with kp > 0 on some motor; lowcmd_damping: with kp == 0 on all 12.
         # first_damp_t: seconds after start() of the first kp == 0 frame that followed a kp > 0 frame (the controller
-        # went from holding a pose to damping); lowcmd_kp_after_damp: kp > 0 frames received after it (must stay 0).
+        # went from holding a pose to damping); lowcmd_kp_after_damp: kp > 0 frames received after it (must stay 0);
+        # lowcmd_sources: LowCmd samples (valid or not) per sender (first 8 hex digits of its tag, or "untagged").
         self.stats = {"lowcmd_ok": 0, "lowcmd_rejected": 0, "lowcmd_bad_level": 0, "lowstate_sent": 0,
                       "timeouts": 0, "last_reject": "", "lowcmd_kp": 0, "lowcmd_damping": 0,
-                      "lowcmd_kp_after_damp": 0, "first_damp_t": None, "last_kp_max": None}
+                      "lowcmd_kp_after_damp": 0, "first_damp_t": None, "last_kp_max": None, "lowcmd_sources": {}}
         self._lock = threading.Lock()
         self._cmd: JointCommand = JointCommand.damping(12, damp_kd)
         self._servo = np.zeros(12, dtype=bool)
@@ -135,6 +136,13 @@ class Go2Emulator:
             self._session = None
 
     def _on_lowcmd(self, sample) -> None:
+        # who sent it: unilegs controllers tag their samples with a session id (zenoh attachment); others do not.
+        # Two keys here mean two commanders reached the robot.
+        att = sample.attachment
+        src = att.to_bytes().hex()[:8] if att is not None else "untagged"
+        with self._lock:
+            by_src = self.stats["lowcmd_sources"]
+            by_src[src] = by_src.get(src, 0) + 1
         try:
             cmd = LowCmd.decode(sample.payload.to_bytes())
         except FrameError as e:

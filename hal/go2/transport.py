@@ -123,13 +123,24 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
     return conf
 
 
-def open_session(opts: ZenohOptions) -> zenoh.Session:
-    """Open a zenoh session for ``opts``; zenoh errors become ``ConnectionError`` naming the endpoints."""
+def open_session(opts: ZenohOptions, retry_s: float = 5.0) -> zenoh.Session:
+    """Open a zenoh session for ``opts``; zenoh errors become ``ConnectionError`` naming the endpoints.
+
+    A peer keeps retrying its connect endpoints in the background by itself; a client fails at once while the other
+    side is not up yet, so a client is retried here for up to ``retry_s`` (a controller started just before the
+    emulator or the bridge still connects)."""
+    import time
+
     conf = build_config(opts)
-    try:
-        return zenoh.open(conf)
-    except Exception as e:  # zenoh.ZError and pyo3 panics alike
-        raise ConnectionError(f"cannot open a zenoh session ({opts.describe()}): {e}") from e
+    deadline = time.monotonic() + retry_s
+    while True:
+        try:
+            return zenoh.open(conf)
+        except Exception as e:  # zenoh.ZError and pyo3 panics alike
+            if opts.effective_mode != "client" or time.monotonic() >= deadline:
+                raise ConnectionError(f"cannot open a zenoh session ({opts.describe()}): {e}") from e
+        time.sleep(0.25)
+        conf = build_config(opts)  # zenoh.open consumes the config
 
 
 _LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "[::1]", "::1")

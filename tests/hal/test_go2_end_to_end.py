@@ -180,11 +180,12 @@ def test_an_emulator_fault_from_the_command_line_ends_in_damp(go2_desc, capsys):
 
 
 def test_another_lowcmd_publisher_is_refused_before_any_command(capsys):
-    port, other = free_port(), free_port()
+    port = free_port()
     emu = Emulator(port)
     stop = threading.Event()
-    # A second controller (another process, in this test a second zenoh session) that the runtime is connected to.
-    intruder = open_session(ZenohOptions(serve=True, port=other))
+    # A second controller started before us (in this test a second zenoh session), connected to the robot side as a
+    # zenoh peer like any other: the robot side routes its LowCmd to our client session, so enable() sees it.
+    intruder = open_session(ZenohOptions(mode="peer", port=port))
     pub = intruder.declare_publisher("rt/lowcmd")
 
     def publish() -> None:
@@ -194,8 +195,7 @@ def test_another_lowcmd_publisher_is_refused_before_any_command(capsys):
     t = threading.Thread(target=publish, daemon=True)
     t.start()
     try:
-        rc = cli.main(["--hal", "go2", "--connect", loopback(port), "--connect", loopback(other), "--no-policy",
-                       "--duration", "3"])
+        rc = cli.main(["--hal", "go2", "--connect", loopback(port), "--no-policy", "--duration", "3"])
     finally:
         stop.set()
         t.join()
@@ -205,7 +205,8 @@ def test_another_lowcmd_publisher_is_refused_before_any_command(capsys):
     assert rc == cli.EXIT_REFUSED, err
     assert "another process is publishing rt/lowcmd" in err and "close it first" in err
     st = emu.reports[-1]["stats"]
-    assert st["lowstate_sent"] > 0 and st["lowcmd_ok"] == 0, st  # the robot was there and heard nothing from us
+    # the robot was there, heard the intruder (untagged) and nothing from us (our samples carry a session tag)
+    assert st["lowstate_sent"] > 0 and set(st["lowcmd_sources"]) == {"untagged"}, st
 
 
 def test_no_robot_fails_fast_naming_the_key_and_the_emulator():

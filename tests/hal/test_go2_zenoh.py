@@ -65,11 +65,13 @@ class FakeRobot:
         self._thread.start()
 
     def _run(self) -> None:
+        t0 = time.monotonic()
         while not self._stop.wait(self._period):
             if self.inject:
                 self.pub.put(self.inject.pop(0))
             elif self.publishing:
-                self.state.tick += 1
+                # a Go2's tick is its ms clock (the HAL's link supervision maps it onto ours), strictly increasing
+                self.state.tick = max(self.state.tick + 1, int((time.monotonic() - t0) * 1e3))
                 frame = bytearray(self.state.encode())
                 if self.bad_only:
                     frame[-1] ^= 0xFF
@@ -333,7 +335,8 @@ def cfg(conf: zenoh.Config, key: str):
 
 def test_config_defaults_are_loopback_and_no_scouting(tmp_path):
     ctrl = build_config(ZenohOptions(port=7555))
-    assert cfg(ctrl, "mode") == "peer"
+    # the controller is a client (the robot side routes every other LowCmd publisher to it), the robot side a peer
+    assert cfg(ctrl, "mode") == "client" and cfg(build_config(ZenohOptions(serve=True)), "mode") == "peer"
     assert cfg(ctrl, "connect/endpoints") == ["tcp/127.0.0.1:7555"] and cfg(ctrl, "listen/endpoints") == []
     assert cfg(ctrl, "scouting/multicast/enabled") is False and cfg(ctrl, "scouting/gossip/enabled") is False
     robot = build_config(ZenohOptions(port=7555, serve=True))
