@@ -22,6 +22,7 @@ from unilegs.robot import load_robot
 from unilegs.runtime.loop import ControlLoop, LoopConfig
 from unilegs.runtime.operator import FixedCommand
 from unilegs.runtime.policy import OnnxPolicy
+from unilegs.runtime.safety import SafetyConfig
 
 COMMANDS = ((0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.8), (0.0, 0.0, 0.0))
 
@@ -72,7 +73,10 @@ def main() -> None:
     for cmd in commands:
         hal = SimHal(desc, model=args.model, realtime=args.realtime)
         hal.open()
-        cfg = LoopConfig(duration_s=sum(pre) + args.seconds, passive_s=pre[0], stand_s=pre[1], walk_after_s=pre[2])
+        # in real time, unilegs-run's sim watchdogs (250 ms): the simulated robot stalls with this process
+        safety = SafetyConfig(stale_state_s=0.25, overrun_s=0.25) if args.realtime else SafetyConfig()
+        cfg = LoopConfig(duration_s=sum(pre) + args.seconds, passive_s=pre[0], stand_s=pre[1], walk_after_s=pre[2],
+                         safety=safety)
         probe = VelocityProbe(hal)
         loop = ControlLoop(hal, desc, policy, FixedCommand(cmd), hal.clock, cfg, recorder=probe, log=lambda *_: None)
         x0 = hal.robot.data.qpos[:2].copy()

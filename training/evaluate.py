@@ -152,7 +152,7 @@ def load_teacher_actor(checkpoint: str | Path, robot: str | None = None) -> tupl
     dummy = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
     cls, kw = resolve_class(cfg["actor"])
     actor = cls(dummy, {"actor": ["policy"]}, "actor", desc.num_joints, **kw)
-    state = torch.load(checkpoint, map_location="cpu", weights_only=False)
+    state = torch.load(checkpoint, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or "actor_state_dict" not in state:
         raise KeyError(f"{checkpoint} is not a teacher checkpoint (no actor_state_dict; a student? use "
                        "unilegs-eval student)")

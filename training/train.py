@@ -159,7 +159,7 @@ def pack_teacher(run_dir: str | Path, out_dir: str | Path) -> Path:
     ckpt = latest_checkpoint(run_dir)
     if ckpt is None:
         raise FileNotFoundError(f"no model_*.pt checkpoint in {run_dir}")
-    state = torch.load(ckpt, map_location="cpu", weights_only=False)
+    state = torch.load(ckpt, map_location="cpu", weights_only=True)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("model_*.pt"):
