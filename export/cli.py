@@ -16,6 +16,8 @@ uses a dataset written by ``unilegs-train collect`` instead.
 from __future__ import annotations
 
 import argparse
+import os
+import pickle
 import sys
 from pathlib import Path
 
@@ -23,7 +25,7 @@ import numpy as np
 
 from unilegs.contract import ContractError
 from unilegs.robot import DescriptionError, load_robot
-from unilegs.training.students import CheckpointError, load_student
+from unilegs.training.students import CheckpointError, load_student, unsafe_pickle_reason
 
 
 RECORD_ENVS = 4
@@ -88,6 +90,8 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
     path = Path(checkpoint)
     try:  # a missing file raises FileNotFoundError from load_teacher_actor, reported by main()
         desc, actor, cfg = load_teacher_actor(path)
+    except pickle.UnpicklingError as e:  # torch.load(weights_only=True) refused an object
+        raise CheckpointError(f"{path}: refused: {unsafe_pickle_reason(e)}") from None
     except (KeyError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"{path}: not a teacher checkpoint with a config.toml beside it ({e})") from e
     out = Path(output) if output else path.with_name(f"teacher_{desc.name}.onnx")
@@ -96,8 +100,32 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
     return export_policy(policy, desc, out, {"teacher": path.name, "preset": cfg.get("preset")}, recorded)
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """argparse with a one-line error (``prog: message (see --help)``, exit 2) instead of the usage block."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
+
+
+def check_output(output: str | None) -> None:
+    """``-o`` must name a file in a writable directory (``OSError`` with one line otherwise)."""
+    if output is None:
+        return
+    path = Path(output)
+    if path.is_dir():
+        raise IsADirectoryError(f"-o {output} is a directory; give a file path such as {path / 'policy.onnx'}")
+    parent = path.parent if str(path.parent) else Path(".")
+    for p in (parent, *parent.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise NotADirectoryError(f"-o {output}: {p} is not a directory")
+            if p == parent and not os.access(p, os.W_OK):
+                raise PermissionError(f"-o {output}: cannot write in {p}")
+            break
+
+
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="unilegs-export", description=__doc__.split("\n\n")[0])
+    ap = _OneLineParser(prog="unilegs-export", description=__doc__.split("\n\n")[0])
     ap.add_argument("checkpoint", nargs="?", help="student checkpoint (.pt) written by unilegs-train student")
     ap.add_argument("--wrap", metavar="POLICY",
                     help="wrap another framework's policy (.onnx or TorchScript) under --layout (see export/wrap.py)")
@@ -112,6 +140,10 @@ def main(argv: list[str] | None = None) -> int:
     if (args.wrap is None) == (args.checkpoint is None) or (args.wrap is None) != (args.layout is None):
         ap.error("give either a checkpoint, or --wrap POLICY with --layout L.toml")
     try:
+        # before minutes of export and parity: a directory or an unwritable place for -o is a usage error
+        check_output(args.output)
+        if not 0 <= args.record_steps <= 10_000:
+            raise ContractError(f"--record-steps must be in [0, 10000], got {args.record_steps}")
         if args.wrap:
             from unilegs.export.wrap import wrap_policy
 
@@ -121,7 +153,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             recorded = load_recorded(args.recorded, load_robot(args.robot)) if args.recorded else None
             report = export_student(args.checkpoint, args.robot, args.output, recorded, args.record_steps)
-    except (CheckpointError, DescriptionError, ContractError, FileNotFoundError) as e:
+    except (CheckpointError, DescriptionError, ContractError, OSError) as e:  # FileNotFoundError is an OSError
         print(f"unilegs-export: {e}", file=sys.stderr)
         return 2
     print(f"unilegs-export: {report}")

@@ -114,7 +114,9 @@ def make_hal(args: argparse.Namespace, desc):
         if not args.can_config:
             raise ValueError("--hal can needs --can-config FILE.toml (bus, motor ids and ranges; see hal/README.md)")
         try:
-            config = tomllib.loads(Path(args.can_config).read_text())
+            config = tomllib.loads(Path(args.can_config).read_bytes().decode("utf-8"))
+        except UnicodeDecodeError as e:
+            raise ValueError(f"cannot read --can-config {args.can_config}: not UTF-8 text (offset {e.start})") from e
         except (OSError, tomllib.TOMLDecodeError) as e:
             raise ValueError(f"cannot read --can-config {args.can_config}: {e}") from e
         return CanHal(list(desc.joint_names), config)

@@ -12,7 +12,8 @@ lines of Python (``mcap.reader``). Channels:
 Writing happens on a background thread fed by a queue, so recording never stalls the control loop. That thread
 closes the chunk in progress and flushes the file every ``flush_s`` (0.5 s): a process killed outright (``kill -9``,
 power) leaves a readable file that misses at most the last ``flush_s`` of the run (read it with
-``mcap.stream_reader.StreamReader``; the summary section is only written by ``close()``).
+``mcap.stream_reader.StreamReader``; the summary section is only written by ``close()``). The file carries no
+chunk or message indexes, so memory stays flat however long the run (see ``McapRecorder.__init__``).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ class McapRecorder:
     """Append-only MCAP writer running on its own thread."""
 
     def __init__(self, path: str | Path, metadata: dict[str, str] | None = None, flush_s: float = FLUSH_S) -> None:
-        from mcap.writer import Writer
+        from mcap.writer import IndexType, Writer
 
         self.path = Path(path)
         if self.path.is_dir():
@@ -57,7 +58,10 @@ class McapRecorder:
                 raise OSError(f"{parent} is not a directory")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        self._writer = Writer(self._file)
+        # No summary indexes: the writer keeps one chunk index per chunk in memory until close (~0.7 kB per 0.5 s
+        # chunk, measured as ~3-5 MB/hour of RSS); without them readers read the file linearly (mcap's Python reader
+        # falls back by itself, Foxglove loads it whole) and ``mcap recover`` rebuilds an indexed copy.
+        self._writer = Writer(self._file, index_types=IndexType.NONE)
         self._writer.start(profile="", library="unilegs")
         self.flush_s = flush_s
         ids = {}

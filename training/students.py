@@ -19,6 +19,7 @@ velocity limits are left out on purpose: with five training robots they worked a
 from __future__ import annotations
 
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -191,13 +192,24 @@ class CheckpointError(ValueError):
     """The checkpoint is missing, unreadable, or not a student checkpoint."""
 
 
+def unsafe_pickle_reason(e: Exception) -> str:
+    """One line for a checkpoint that ``torch.load(weights_only=True)`` refused (torch's own text is a paragraph that
+    suggests loading it unsafely)."""
+    detail = next((ln.strip() for ln in str(e).splitlines() if "GLOBAL" in ln), "")
+    return ("it holds Python objects other than tensors and plain data, which could run code when loaded"
+            + (f" ({detail})" if detail else ""))
+
+
 def load_student(path: str | Path) -> tuple[nn.Module, dict]:
     """Rebuild the student network from a checkpoint; returns (model in eval mode, checkpoint dict)."""
     path = Path(path)
     if not path.is_file():
         raise CheckpointError(f"checkpoint not found: {path}")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        # weights_only: a checkpoint is data (tensors, dicts, strings); a crafted pickle must not run code on load
+        ckpt = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:  # weights_only refused an object: never retry without it
+        raise CheckpointError(f"{path}: refused: {unsafe_pickle_reason(e)}") from None
     except Exception as e:  # torch raises several types for truncated or foreign files
         raise CheckpointError(f"{path}: not a readable torch checkpoint ({type(e).__name__}: {e})") from e
     if not isinstance(ckpt, dict) or ckpt.get("format") != STUDENT_FORMAT:

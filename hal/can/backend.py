@@ -36,6 +36,7 @@ from collections.abc import Callable, Sequence
 import can
 import numpy as np
 
+from unilegs.checks import number, unknown_keys
 from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.hal.can.mit import (
     AK_ERRORS,
@@ -48,6 +49,41 @@ from unilegs.hal.can.mit import (
 
 ImuSource = Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]
 _MOTOR_KEYS = {"id", "direction", "offset"}
+# (low, high, low excluded) of every number a config may hold; a typo such as rate_hz = 0 or damp_kd = -5 (damping
+# with kd 0) is refused here, with the key named, before the bus is opened
+_NUMBERS = {"master_id": (0, 0x7FF, False), "rate_hz": (0.0, 2000.0, True), "reply_timeout_s": (0.0, 10.0, True),
+            "connect_timeout_s": (0.0, 60.0, True), "damp_kd": (0.0, 100.0, True), "close_damp_s": (0.0, 10.0, False)}
+_TOP_KEYS = {*_NUMBERS, "interface", "channel", "bus_kwargs", "defaults", "motors"}
+
+
+def check_config(config: dict) -> None:
+    """Refuse unknown keys (with a did-you-mean) and out-of-range numbers, naming the key; ``HalError``."""
+    if not isinstance(config, dict):
+        raise HalError("CAN config must be a table")
+    msg = unknown_keys("the CAN config", list(config), _TOP_KEYS)
+    if msg:
+        raise HalError(msg)
+    try:
+        for key, (lo, hi, lo_open) in _NUMBERS.items():
+            if key in config:
+                number(key, config[key], lo, hi, lo_open=lo_open, integer=key == "master_id")
+        for key in ("interface", "channel"):
+            if key in config and (not isinstance(config[key], str) or not config[key]):
+                raise ValueError(f"{key} must be a non-empty string, got {config[key]!r}")
+        for key in ("bus_kwargs", "defaults", "motors"):
+            if key in config and not isinstance(config[key], dict):
+                raise ValueError(f"[{key}] must be a table, got {config[key]!r}")
+        for name, m in (config.get("motors") or {}).items():
+            if not isinstance(m, dict):
+                raise ValueError(f"[motors.{name}] must be a table, got {m!r}")
+            if "id" in m:
+                number(f"motors.{name}.id", m["id"], 1, 0x7FF, integer=True)
+            if "direction" in m and m["direction"] not in (-1, 1):
+                raise ValueError(f"motors.{name}.direction must be +1 or -1, got {m['direction']!r}")
+            if "offset" in m:
+                number(f"motors.{name}.offset", m["offset"], -4 * np.pi, 4 * np.pi, unit="rad")
+    except ValueError as e:
+        raise HalError(f"CAN config: {e}") from None
 
 
 class CanHal(HardwareInterface):
@@ -55,6 +91,7 @@ class CanHal(HardwareInterface):
 
     def __init__(self, joint_names: Sequence[str], config: dict, *, imu: ImuSource | None = None) -> None:
         self.joint_names = tuple(joint_names)
+        check_config(config)
         motors = config.get("motors") or {}
         unknown = [n for n in motors if n not in self.joint_names]
         missing = [n for n in self.joint_names if n not in motors]

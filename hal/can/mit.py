@@ -14,6 +14,8 @@ code, a 7-byte Katz reply adds the bus voltage.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
@@ -53,6 +55,9 @@ class MitRanges:
             "kd": (self.kd_min, self.kd_max), "t": (self.t_min, self.t_max), "t_reply": self.t_range_reply,
         }  # fmt: skip
         for name, (lo, hi) in pairs.items():
+            for v in (lo, hi):  # the fixed-point scaling divides by hi - lo: only finite numbers make sense
+                if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                    raise ValueError(f"MIT range {name}: {v!r} is not a finite number")
             if not lo < hi:
                 raise ValueError(f"MIT range {name}: min {lo} must be below max {hi}")
 

@@ -23,6 +23,7 @@ import signal
 import sys
 import time
 
+from unilegs.checks import number
 from unilegs.hal.go2.emulator import EmulatorFaults, Go2Emulator, RemoteScript
 from unilegs.hal.go2.transport import DEFAULT_PORT, ZenohOptions
 from unilegs.robot import DescriptionError, load_robot
@@ -37,11 +38,27 @@ def parse_fault(text: str) -> tuple[float, str, object]:
     if name not in FAULTS:
         raise ValueError(f"unknown fault {name!r}; one of {', '.join(FAULTS)}")
     attr, conv = FAULTS[name]
-    return float(at or 0.0), attr, True if conv is None else conv(value)
+    try:
+        t = number(f"--fault {text}: the time", float(at or 0.0), 0.0, 1e7, unit="s")
+        if conv is None:
+            return t, attr, True
+        v = conv(value)
+    except ValueError as e:
+        raise ValueError(f"--fault {text!r}: {e}") from None
+    if attr == "delay_s":
+        number(f"--fault {text}: the delay", v * 1e3, 0.0, 60_000.0, unit="ms")
+    else:  # probabilities
+        number(f"--fault {text}: the probability", v, 0.0, 1.0)
+    return t, attr, v
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="unilegs-emulate", description=__doc__.split("\n\n")[0],
+    ap = _OneLineParser(prog="unilegs-emulate", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("robot", choices=["go2"], help="the robot to emulate")
     ap.add_argument("--model", choices=["builtin", "menagerie"], default="builtin")
@@ -56,6 +73,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report-every", type=float, metavar="S", help="print a JSON status line every S seconds")
     args = ap.parse_args(argv)
     try:
+        number("--port", args.port, 1, 65535, integer=True)
+        number("--cmd-timeout-ms", args.cmd_timeout_ms, 0.0, 60_000.0, lo_open=True, unit="ms")
+        if args.duration is not None:
+            number("--duration", args.duration, 0.0, 1e7, lo_open=True, unit="s")
+        if args.report_every is not None:
+            number("--report-every", args.report_every, 0.0, 3600.0, lo_open=True, unit="s")
         faults = sorted(parse_fault(f) for f in args.fault)
         remote = RemoteScript.parse(args.remote)
         desc = load_robot(args.robot)

@@ -63,7 +63,7 @@ def test_ppo_smoke_writes_checkpoints_and_config(run_dir):
     assert any(n.startswith("events.out.tfevents") for n in names)
     cfg = tomllib.loads((run_dir / "config.toml").read_text())
     assert cfg["robot"] == "go2" and cfg["env"]["num_envs"] == 16 and cfg["preset"] == "cpu"
-    ck = torch.load(run_dir / "model_1.pt", weights_only=False)
+    ck = torch.load(run_dir / "model_1.pt", weights_only=True)
     assert ck["iter"] == 1 and "actor_state_dict" in ck and "critic_state_dict" in ck
 
 

@@ -1,0 +1,315 @@
+"""Fault and abuse matrix, part 1: every bad input of issue 12 ("Why") is refused with one line, exit code 2 (3 for a
+policy that does not fit, as documented), no traceback, and before any HAL opens or anything is written.
+
+Rows (issue bullet -> test):
+* safety checks switched off by a typo (``--max-tilt nan``, ``--rate 0`` ...) -> ``test_bad_numeric_flag_is_refused``
+  and ``test_configs_refuse_what_would_switch_a_check_off``;
+* a bad ``--can-config`` (missing motor, duplicate id, rate_hz = 0, unknown key, damp_kd = -5, not UTF-8)
+  -> ``test_bad_can_config_is_refused``;
+* ``--record`` to an unwritable path -> ``test_unwritable_record_path_is_refused_before_the_hal_opens``;
+* a robot TOML with a bad ``joint_name_format``, non-UTF-8 bytes, a typo (``dampkd``), absurd sizes
+  -> ``test_bad_robot_description_is_refused``;
+* an ONNX with float64 / int64 inputs or a rank-1 output -> ``test_malformed_onnx_is_refused``;
+* ``unilegs-export -o`` a directory -> ``test_export_to_a_directory_is_refused``;
+* a crafted checkpoint pickle -> ``test_crafted_checkpoint_runs_nothing`` (``weights_only=True``).
+
+Entry points run in-process (``main(argv)``) so each row costs milliseconds; one row per entry point also runs as a
+real subprocess (``test_entry_points_end_user_errors_without_traceback``) to prove the exit code and stderr.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import onnx
+import pytest
+from onnx import TensorProto, helper
+
+from unilegs.hal.go2.messages import GO2_MOTOR_NAMES
+from unilegs.runtime import cli
+from unilegs.runtime.loop import LoopConfig
+from unilegs.runtime.policy import OnnxPolicy, PolicyError
+from unilegs.runtime.safety import SafetyConfig
+
+GO2_TOML = Path(__file__).resolve().parents[2] / "configs" / "robots" / "go2.toml"
+
+
+@pytest.fixture
+def no_hal(monkeypatch):
+    """Fail the test if any backend is constructed or opened (the refusal must come first)."""
+    opened = []
+
+    def refuse(*a, **k):
+        opened.append(a)
+        raise AssertionError("a HAL was created although the input was bad")
+
+    monkeypatch.setattr(cli, "make_hal", refuse)
+    return opened
+
+
+def one_line_error(capsys, prefix: str) -> str:
+    err = capsys.readouterr().err.strip()
+    assert "Traceback" not in err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith(prefix), err
+    return lines[0]
+
+
+# ---- numbers that would switch a safety check off or hang the loop --------------------------------------------------
+
+BAD_FLAGS = [
+    ["--max-tilt", "nan"], ["--max-tilt", "500"], ["--max-tilt", "-1"], ["--stale-ms", "nan"], ["--stale-ms", "inf"],
+    ["--stale-ms", "5"],  # under one 20 ms period: would fault on every tick
+    ["--overrun-ms", "nan"], ["--overrun-ms", "0"], ["--rate", "0"], ["--rate", "-5"], ["--rate", "nan"],
+    ["--rate", "inf"], ["--rate", "1e9"], ["--duration", "nan"], ["--duration", "-1"], ["--duration", "inf"],
+    ["--warm-ms", "nan"], ["--warm-ms", "-2"], ["--warm-ms", "15"], ["--port", "0"], ["--port", "70000"],
+    ["--max-state-age-ms", "nan"], ["--max-state-age-ms", "0"], ["--rate", "abc"], ["--cmd", "nan,0,0"],
+    ["--cmd", "1,2"],
+]
+
+
+@pytest.mark.parametrize("flags", BAD_FLAGS, ids=[" ".join(f) for f in BAD_FLAGS])
+def test_bad_numeric_flag_is_refused(flags, no_hal, capsys):
+    with pytest.raises(SystemExit) as e:  # argparse's own refusals exit; ours return
+        raise SystemExit(cli.main(["--hal", "sim", "--no-policy", *flags]))
+    assert e.value.code == cli.EXIT_USAGE
+    line = one_line_error(capsys, "unilegs-run: ")
+    assert flags[0] in line
+    assert not no_hal
+
+
+def test_configs_refuse_what_would_switch_a_check_off():
+    nan = math.nan
+    for kw in ({"max_tilt_deg": nan}, {"max_tilt_deg": 500.0}, {"stale_state_s": nan}, {"overrun_s": nan},
+               {"velocity_fraction": nan}, {"joint_margin": -0.1}, {"torque_fraction": 0.0}):
+        with pytest.raises(ValueError, match=next(iter(kw))):
+            SafetyConfig(**kw)
+    for kw in ({"rate_hz": 0.0}, {"rate_hz": nan}, {"rate_hz": -5.0}, {"duration_s": nan}, {"warm_s": nan},
+               {"stand_s": 0.0}, {"startup_timeout_s": math.inf}):
+        with pytest.raises(ValueError, match=next(iter(kw))):
+            LoopConfig(**kw)
+
+
+# ---- CAN config -----------------------------------------------------------------------------------------------------
+
+def can_toml(motors: dict[str, int], extra: str = "", motor_extra: str = "") -> str:
+    lines = ['interface = "virtual"', 'channel = "abuse"', extra, "[motors]"]
+    lines += [f"{name} = {{ id = {mid}{motor_extra} }}" for name, mid in motors.items()]
+    return "\n".join(lines) + "\n"
+
+
+ALL = {name: i + 1 for i, name in enumerate(GO2_MOTOR_NAMES)}
+BAD_CAN = {
+    "missing motor": (can_toml({k: v for k, v in ALL.items() if k != "RL_calf_joint"}), "no motor for"),
+    "duplicate id": (can_toml({**ALL, "RL_calf_joint": 1}), "unique"),
+    "rate_hz = 0": (can_toml(ALL, "rate_hz = 0"), "rate_hz"),
+    "rate_hz = nan": (can_toml(ALL, "rate_hz = nan"), "rate_hz"),
+    "unknown key": (can_toml(ALL, "rate_hzz = 200"), "did you mean 'rate_hz'"),
+    "damp_kd = -5": (can_toml(ALL, "damp_kd = -5"), "damp_kd"),
+    "motor typo": (can_toml(ALL, motor_extra=", directon = -1"), "directon"),
+    "bad direction": (can_toml(ALL, motor_extra=", direction = 2"), "direction"),
+    "inf range": (can_toml(ALL, "[defaults]\nt_max = inf"), "finite"),
+    "not toml": ("motors = [", "cannot read"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_CAN), ids=list(BAD_CAN))
+def test_bad_can_config_is_refused(case, tmp_path, capsys, monkeypatch):
+    text, needle = BAD_CAN[case]
+    path = tmp_path / "bus.toml"
+    path.write_text(text)
+    opened = []
+    import unilegs.hal.can.backend as can_backend
+
+    monkeypatch.setattr(can_backend.CanHal, "open", lambda self: opened.append(1))
+    rc = cli.main(["--hal", "can", "--can-config", str(path), "--no-policy", "--duration", "1"])
+    assert rc == cli.EXIT_USAGE
+    line = one_line_error(capsys, "unilegs-run: ")
+    assert needle in line, line
+    assert not opened
+
+
+def test_can_config_that_is_not_utf8_is_refused(tmp_path, capsys):
+    path = tmp_path / "bus.toml"
+    path.write_bytes(b'interface = "virtual\xff"\n')
+    assert cli.main(["--hal", "can", "--can-config", str(path), "--no-policy"]) == cli.EXIT_USAGE
+    assert "UTF-8" in one_line_error(capsys, "unilegs-run: ")
+
+
+# ---- recording ------------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("where", ["file-in-the-way", "directory", "no-permission"])
+def test_unwritable_record_path_is_refused_before_the_hal_opens(where, tmp_path, capsys, monkeypatch):
+    from unilegs.hal.sim import SimHal
+
+    opened = []
+    monkeypatch.setattr(SimHal, "open", lambda self: opened.append(1))
+    if where == "file-in-the-way":
+        (tmp_path / "afile").write_text("x")
+        target = tmp_path / "afile" / "run.mcap"
+    elif where == "directory":
+        target = tmp_path
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root writes anywhere")
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o500)
+        target = ro / "run.mcap"
+    rc = cli.main(["--hal", "sim", "--no-policy", "--duration", "1", "--record", str(target)])
+    assert rc == cli.EXIT_USAGE
+    assert "cannot record" in one_line_error(capsys, "unilegs-run: ")
+    assert not opened
+
+
+# ---- robot descriptions ---------------------------------------------------------------------------------------------
+
+def edited(old: str, new: str) -> str:
+    text = GO2_TOML.read_text()
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+BAD_ROBOT = {
+    "typo dampkd": (edited("damp_kd = 3.0", "dampkd = 3.0"), "did you mean 'damp_kd'"),
+    "typo in a leg": (edited('name = "FR"', 'name = "FR"\ndefault_pos = [0, 0.8, -1.5]'), "default_pos"),
+    "unknown table": (edited("\n[control]\n", "\n[contrl]\nkp = 1.0\n[control]\n"), "contrl"),
+    "name format field": (edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}_{jiont}"'),
+                          "joint_name_format"),
+    "name format without joint": (edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}"'),
+                                  "joint_name_format"),
+    "name format broken": (edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}_{joint"'),
+                           "joint_name_format"),
+    "1e6 m thigh": (edited("thigh_length = 0.213", "thigh_length = 1e6"), "thigh_length"),
+    "1e9 kg trunk": (edited("mass = 6.921", "mass = 1e9"), "trunk.mass"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ROBOT), ids=list(BAD_ROBOT))
+def test_bad_robot_description_is_refused(case, tmp_path, no_hal, capsys):
+    text, needle = BAD_ROBOT[case]
+    path = tmp_path / "robot.toml"
+    path.write_text(text)
+    assert cli.main(["--hal", "sim", "--robot", str(path), "--no-policy"]) == cli.EXIT_USAGE
+    assert needle in one_line_error(capsys, "unilegs-run: ")
+
+
+def test_robot_description_that_is_not_utf8_is_refused(tmp_path, no_hal, capsys):
+    path = tmp_path / "robot.toml"
+    path.write_bytes(GO2_TOML.read_bytes().replace(b"Unitree Go2", b"Unitree Go2 \xff\xfe", 1))
+    assert cli.main(["--hal", "sim", "--robot", str(path), "--no-policy"]) == cli.EXIT_USAGE
+    assert "not UTF-8" in one_line_error(capsys, "unilegs-run: ")
+
+
+# ---- policies -------------------------------------------------------------------------------------------------------
+
+def policy_with_graph(tmp_path: Path, name: str, in_type: int, out_shape: list[int], cast: bool = False) -> Path:
+    """The shipped student's contract metadata on a tiny graph: Slice the first 12 observations as the action."""
+    shipped = onnx.load(str(cli.shipped_policy("go2")), load_external_data=False)
+    obs_size = int(next(p.value for p in shipped.metadata_props if p.key == "unilegs.obs_size"))
+    nodes, src = [], "obs"
+    if cast:
+        nodes.append(helper.make_node("Cast", ["obs"], ["obs_f"], to=TensorProto.FLOAT))
+        src = "obs_f"
+    consts = [helper.make_tensor(n, TensorProto.INT64, [1], [v]) for n, v in (("s", 0), ("e", 12), ("ax", 1))]
+    nodes.append(helper.make_node("Slice", [src, "s", "e", "ax"], ["sl"]))
+    out_type = TensorProto.FLOAT if cast or in_type == TensorProto.FLOAT else in_type
+    shape = helper.make_tensor("shape", TensorProto.INT64, [len(out_shape)], out_shape)
+    nodes.append(helper.make_node("Reshape", ["sl", "shape"], ["action"]))
+    graph = helper.make_graph(nodes, name, [helper.make_tensor_value_info("obs", in_type, [1, obs_size])],
+                              [helper.make_tensor_value_info("action", out_type, out_shape)], [*consts, shape])
+    model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
+    model.ir_version = 8
+    for p in shipped.metadata_props:
+        model.metadata_props.add(key=p.key, value=p.value)
+    path = tmp_path / f"{name}.onnx"
+    onnx.save(model, str(path))
+    return path
+
+
+BAD_ONNX = {
+    "float64 input": (TensorProto.DOUBLE, [1, 12], False, "tensor(double)"),
+    "int64 input": (TensorProto.INT64, [1, 12], True, "tensor(int64)"),
+    "rank-1 output": (TensorProto.FLOAT, [12], False, "shape (12,)"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_ONNX), ids=list(BAD_ONNX))
+def test_malformed_onnx_is_refused(case, tmp_path, go2, no_hal, capsys):
+    in_type, out_shape, cast, needle = BAD_ONNX[case]
+    path = policy_with_graph(tmp_path, case.replace(" ", "_"), in_type, out_shape, cast)
+    with pytest.raises(PolicyError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        OnnxPolicy.load(path, go2)
+    assert cli.main(["--hal", "sim", "--policy", str(path)]) == cli.EXIT_REFUSED
+    assert needle in one_line_error(capsys, "unilegs-run: refusing policy")
+
+
+def test_well_formed_tiny_onnx_loads(tmp_path, go2):
+    """The control case: the same construction with a float32 (1, 12) output is accepted."""
+    policy = OnnxPolicy.load(policy_with_graph(tmp_path, "ok", TensorProto.FLOAT, [1, 12]), go2)
+    assert policy(np.arange(policy.obs_size, dtype=np.float32)).shape == (12,)
+
+
+# ---- export ---------------------------------------------------------------------------------------------------------
+
+def test_export_to_a_directory_is_refused(tmp_path, capsys):
+    from unilegs.export import cli as export_cli
+
+    student = Path(__file__).resolve().parents[2] / "models" / "students" / "mlp_dagger.pt"
+    for out in (tmp_path, tmp_path / "afile" / "p.onnx"):
+        (tmp_path / "afile").write_text("x")
+        assert export_cli.main([str(student), "-o", str(out)]) == 2
+        assert "directory" in one_line_error(capsys, "unilegs-export: ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # nothing written
+
+
+class _Payload:
+    """Unpickling this calls ``os.system``: what a crafted checkpoint would do (here: touch a marker file)."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = marker
+
+    def __reduce__(self):
+        return (os.system, (f"touch {self.marker}",))
+
+
+@pytest.mark.parametrize("teacher", [False, True], ids=["student", "teacher"])
+def test_crafted_checkpoint_runs_nothing(teacher, tmp_path, capsys):
+    import torch
+
+    from unilegs.export import cli as export_cli
+
+    marker = tmp_path / "pwned"
+    ckpt = tmp_path / "model_1.pt"
+    torch.save({"format": "unilegs-student", "payload": _Payload(marker)}, ckpt)
+    # the control: an unsafe load would run it
+    assert pickle.loads(pickle.dumps(_Payload(marker))) == 0 and marker.exists()
+    marker.unlink()
+    (tmp_path / "config.toml").write_text('robot = "go2"\n')
+    argv = [str(ckpt), "-o", str(tmp_path / "x.onnx")] + (["--teacher"] if teacher else [])
+    assert export_cli.main(argv) == 2
+    line = one_line_error(capsys, "unilegs-export: ")
+    assert "checkpoint" in line
+    assert not marker.exists(), "the crafted checkpoint ran its code"
+
+
+# ---- the same refusals through real processes -----------------------------------------------------------------------
+
+ENTRY_POINTS = {
+    "unilegs-run": ["-m", "unilegs.runtime.cli", "--hal", "sim", "--no-policy", "--rate", "nan"],
+    "unilegs-emulate": ["-m", "unilegs.hal.go2.emulate_cli", "go2", "--fault", "delay=abc@1"],
+    "unilegs-export": ["-m", "unilegs.export.cli", "nonexistent.pt"],
+}
+
+
+@pytest.mark.parametrize("name", list(ENTRY_POINTS))
+def test_entry_points_end_user_errors_without_traceback(name):
+    r = subprocess.run([sys.executable, *ENTRY_POINTS[name]], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    err = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert "Traceback" not in r.stderr and len(err) == 1 and err[0].startswith(f"{name}: "), r.stderr
