@@ -227,6 +227,13 @@ def load_layout(name_or_path: str | Path) -> LayoutFile:
     return LayoutFile(raw, str(path))
 
 
+KEYS = {"name": set(), "summary": set(), "sources": set(), "control_hz": set(), "obs_clip": set(),
+        "gait_period": set(), "history": {"length", "stacking", "order"}, "terms": {"name", "scale", "clip"},
+        "joints": {"names", "default_pose"}, "action": {"mapping", "scale", "clip", "center", "range"},
+        "gains": {"kp", "kd"}, "io": {"input", "output"}}
+"""Every key a layout file may hold (a set: the keys of that table)."""
+
+
 class LayoutFile:
     """A parsed layout file, not yet bound to a robot (``"robot"`` values are filled in by ``resolve``)."""
 
@@ -253,6 +260,33 @@ class LayoutFile:
 
     def resolve(self, desc: RobotDescription) -> PolicyLayout:
         """The concrete layout for ``desc``, bound to its joints by name; every error names its field."""
+        self._check_keys()
+        try:
+            return self._resolve(desc)
+        except (TypeError, ValueError, AttributeError, IndexError) as e:  # a value of the wrong shape or type
+            raise LayoutError(f"{self.path}: malformed layout ({type(e).__name__}: {e})") from None
+
+    def _check_keys(self) -> None:
+        """Unknown keys are refused, not ignored: a misspelt ``clip`` would otherwise silently not clip."""
+        def check(table, allowed: set[str], where: str) -> None:
+            if not isinstance(table, dict):
+                raise LayoutError(f"{self.path}: {where or 'the file'} must be a table")
+            extra = sorted(set(table) - allowed)
+            if extra:
+                raise LayoutError(f"{self.path}: unknown key(s) {extra} in {where or 'the top level'}; "
+                                  f"known: {', '.join(sorted(allowed))}")
+        check(self.raw, set(KEYS), "")
+        for key, allowed in KEYS.items():
+            if allowed and key in self.raw:
+                if key == "terms":
+                    if not isinstance(self.raw[key], list):
+                        raise LayoutError(f"{self.path}: terms must be an array of tables ([[terms]])")
+                    for i, t in enumerate(self.raw[key]):
+                        check(t, allowed, f"terms[{i}]")
+                else:
+                    check(self.raw[key], allowed, key)
+
+    def _resolve(self, desc: RobotDescription) -> PolicyLayout:
         raw = self.raw
         joints = self._get(raw, "joints", "")
         names = self._get(joints, "names", "joints.")

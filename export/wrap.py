@@ -54,7 +54,10 @@ def wrap_policy(source: str | Path, layout_file: str | Path, robot: str, output:
     meta["unilegs.provenance"] = json.dumps({
         "wrapped": source.name, "sha256": hashlib.sha256(source.read_bytes()).hexdigest(),
         "layout_file": Path(layout_file).name, "exported_unix": time.time()})
-    onnx.helper.set_model_props(model, {**{p.key: p.value for p in model.metadata_props}, **meta})
+    # a source's own unilegs.* entries (a file wrapped again) would contradict the new layout: dropped
+    kept = {p.key: p.value for p in model.metadata_props if not p.key.startswith("unilegs.")}
+    del model.metadata_props[:]
+    onnx.helper.set_model_props(model, {**kept, **meta})
     model.producer_name = "unilegs"
     onnx.checker.check_model(model)
     out.parent.mkdir(parents=True, exist_ok=True)

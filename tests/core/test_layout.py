@@ -194,8 +194,11 @@ def test_history_after_reset_repeats_the_first_frame():
     ({"history": {"length": 2, "order": "sideways"}}, "order 'sideways'"),
     ({"joints": {"names": list(GO2.joint_names[::-1]), "default_pose": "robot"}}, "needs joints.names"),
     ({"gait_period": None}, "gait_period"),
+    ({"terms": [{"name": "command", "clp": [-1.0, 1.0]}]}, "unknown key(s) ['clp'] in terms[0]"),
+    ({"history": 3}, "history must be a table"),
+    ({"terms": [{"name": "command", "clip": 5.0}]}, "malformed layout"),
 ])
 def test_bad_layouts_are_refused_naming_the_field(change, message):
-    with pytest.raises(LayoutError, match=None) as err:
+    with pytest.raises(LayoutError) as err:
         tiny_layout(**change)
     assert message in str(err.value) and "\n" not in str(err.value)
