@@ -209,7 +209,7 @@ class Go2RemoteInput:
 
     L2+A: stand up; Start: walk; L2+B: damp, from any state (unitree_rl_lab's mapping). Sticks: vx = ly, vy = -lx,
     wz = -rx, scaled to the robot's command ranges. Button presses count on their rising edge only, so a held button
-    fires once.
+    fires once, and a button already held when the runtime starts does not fire until released and pressed again.
     """
 
     def __init__(self, hal, ranges: dict[str, tuple[float, float]]) -> None:
@@ -217,7 +217,7 @@ class Go2RemoteInput:
         self.scale = np.array([max(abs(ranges[k][0]), abs(ranges[k][1])) for k in ("vx", "vy", "wz")])
         self.lo = np.array([ranges[k][0] for k in ("vx", "vy", "wz")])
         self.hi = np.array([ranges[k][1] for k in ("vx", "vy", "wz")])
-        self._held: set[str] = set()
+        self._held: set[str] | None = None  # None until the first remote state is seen
 
     def poll(self, now: float) -> OperatorInput:
         remote = self.hal.remote
@@ -225,6 +225,8 @@ class Go2RemoteInput:
             return OperatorInput()
         chords = {"stand": remote.pressed("L2") and remote.pressed("A"), "walk": remote.pressed("start"),
                   "damp": remote.pressed("L2") and remote.pressed("B")}
+        if self._held is None:  # held before we started (a stuck key, a leftover chord): not a press, ignored
+            self._held = {name for name, down in chords.items() if down}
         events = [name for name, down in chords.items() if down and name not in self._held]
         self._held = {name for name, down in chords.items() if down}
         velocity = np.clip(np.asarray(remote.velocity_command()) * self.scale, self.lo, self.hi)
