@@ -58,9 +58,9 @@ class McapRecorder:
                 raise OSError(f"{parent} is not a directory")
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        # No summary indexes: the writer keeps one chunk index per chunk in memory until close (~0.7 kB per 0.5 s
-        # chunk, measured as ~3-5 MB/hour of RSS); without them readers read the file linearly (mcap's Python reader
-        # falls back by itself, Foxglove loads it whole) and ``mcap recover`` rebuilds an indexed copy.
+        # No summary indexes: the writer would keep one chunk index per chunk in memory until close (see
+        # _forget_chunk_indexes); without them readers read the file linearly (mcap's Python reader falls back by
+        # itself, Foxglove loads it whole) and ``mcap recover`` rebuilds an indexed copy.
         self._writer = Writer(self._file, index_types=IndexType.NONE)
         self._writer.start(profile="", library="unilegs")
         self.flush_s = flush_s
@@ -104,7 +104,16 @@ class McapRecorder:
                 self._writer.add_message(self._ids[topic], log_time=ns, data=data, publish_time=ns)
             if time.monotonic() >= next_flush:  # a chunk per flush_s: kill -9 loses at most that much
                 self._writer.flush()
+                self._forget_chunk_indexes()
                 next_flush = time.monotonic() + self.flush_s
+
+    def _forget_chunk_indexes(self) -> None:
+        """mcap 1.6's Writer appends a ChunkIndex per chunk to a private list even with ``IndexType.NONE`` (which
+        only keeps them out of the summary): ~1.5 MB/hour at two chunks a second. With no index written, the list
+        is dead weight; empty it. ``tests/reliability`` checks the attribute still exists (mcap is pinned)."""
+        indexes = getattr(self._writer, "_Writer__chunk_indices", None)
+        if indexes is not None:
+            indexes.clear()
 
     def close(self) -> None:
         self._queue.put(None)

@@ -222,3 +222,19 @@ def test_the_last_wait_ends_at_the_stop_time(go2):
     loop.run()
     hal.close()
     assert time.monotonic() - t0 < 1.9
+
+
+def test_the_recorder_keeps_no_per_chunk_state(tmp_path):
+    """The MCAP writer's per-chunk index list is emptied at every flush (it grew RSS by ~1.5 MB/hour)."""
+    from unilegs.runtime.telemetry import McapRecorder
+
+    rec = McapRecorder(tmp_path / "r.mcap", flush_s=0.01)
+    assert rec._writer._Writer__chunk_indices == []  # the attribute exists in the pinned mcap version
+    for i in range(50):
+        rec.tick(i * 0.02, {"t": i * 0.02, "mode": "PASSIVE"})
+        time.sleep(0.005)
+    time.sleep(0.05)
+    assert len(rec._writer._Writer__chunk_indices) <= 1
+    rec.close()
+    with open(tmp_path / "r.mcap", "rb") as f:
+        assert len(list(make_reader(f).iter_messages())) == 50
