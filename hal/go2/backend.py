@@ -19,10 +19,17 @@ Design decisions, and why:
 * Owner check: ``enable()`` listens on ``rt/lowcmd`` for ``owner_check_s`` and refuses if anyone else publishes there
   (another controller, or the robot's sport service routed by the bridge). Our own samples carry a zenoh attachment
   with a random session id and the monitor only accepts remote samples, so they are never mistaken for a foreign one.
-  The monitor keeps running while ACTIVE and counts foreign samples in ``stats["foreign_lowcmd"]``. Limit: it sees
-  what reaches our session. With gossip off, a zenoh *peer* does not forward between two other peers, so a second
-  zenoh controller connected to a peer-mode bridge is invisible to us (it is seen when the bridge runs as a router,
-  ``-m router``); DDS writers on the robot are always seen, because the bridge itself republishes them.
+  The monitor keeps running: a foreign sample while ACTIVE damps at once (``stats["foreign_lowcmd"]`` counts them).
+  It sees what reaches our session, which is why the controller is a zenoh *client* by default: a peer-mode bridge
+  (or emulator) does not forward one peer's samples to another peer, but it does route every publisher's samples to
+  its clients. DDS writers on the robot are always seen (the bridge republishes them). What it cannot do: stop the
+  other commander; only access control on the robot (mutual TLS + ACL, hal/README.md) keeps one out.
+* Link supervision: each fresh LowState's ``tick`` (the robot's ms clock) is mapped onto the local clock through the
+  least-delayed frame seen (the offset may drift by ``CLOCK_DRIFT``); a frame that arrives more than
+  ``max_state_age_s`` after the robot sampled it is late. When every frame for ``2.5 * max_state_age_s`` is late (a
+  slow or congested link, not a gap: gaps are the stale watchdog's), the HAL damps, and ``enable()`` refuses. A delay
+  present from the very first frame cannot be told from a clock offset and is not seen. A tick going backwards (a
+  replayed frame, a rebooted robot) is rejected (``stats["old_tick"]``).
 * Frames that fail validation (size, encapsulation header, head, CRC) are dropped and counted by reason; ``read``
   only ever returns a state decoded from a valid frame. A valid frame whose ``tick`` equals the last one's (a frozen
   sender, a duplicate) is not fresh: it is counted in ``stats["repeated_tick"]`` and advances neither ``seq`` nor the
