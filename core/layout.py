@@ -393,6 +393,7 @@ class LayoutObservation:
         self.buffer = np.zeros((1, layout.history, layout.frame_size), dtype=np.float32)
         self.perm = self._permutation(slices)
         self.steps = 0
+        self._lin_vel = None
 
     def _permutation(self, slices: list[slice]) -> np.ndarray | None:
         """Index of each output element in the (H, F) frame-major oldest-first buffer; None when it is the identity."""
@@ -420,16 +421,20 @@ class LayoutObservation:
         if name == "prev_action":
             return prev_action
         if name == "base_lin_vel":
-            v = getattr(state, "base_lin_vel", None)
+            v = self._lin_vel if self._lin_vel is not None else getattr(state, "base_lin_vel", None)
             if v is None:
-                raise LayoutError("the policy reads base_lin_vel and this backend's state has none")
+                raise LayoutError("the policy reads base_lin_vel: the backend's state has none and no fresh value "
+                                  "came from a source")
             return v
         phase = 2.0 * math.pi * ((self.steps * self.dt / self.layout.gait_period) % 1.0)  # gait_phase
         return np.array([math.sin(phase), math.cos(phase)])
 
-    def frame(self, state, command: np.ndarray, prev_action: np.ndarray) -> np.ndarray:
+    def frame(self, state, command: np.ndarray, prev_action: np.ndarray,
+              base_lin_vel: np.ndarray | None = None) -> np.ndarray:
         """The newest frame (F,), float64, from a state with ``gyro``, ``quat``, ``q``, ``dq`` (robot order) and,
-        where the layout reads it, ``base_lin_vel``; ``prev_action`` is in the policy's joint order."""
+        where the layout reads it, ``base_lin_vel`` (the argument, from an external source, else the state's);
+        ``prev_action`` is in the policy's joint order."""
+        self._lin_vel = base_lin_vel
         parts = [self._raw(name, state, command, prev_action) for name in self.names]
         for i, (lo, hi) in self.clips:
             parts[i] = np.clip(parts[i], lo, hi)

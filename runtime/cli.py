@@ -83,6 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
     go2.add_argument("--max-state-age-ms", type=float,
                      help="link supervision: DAMP when LowState stays older than this, estimated from the robot's "
                           "tick against the local clock (default: 2 control periods, 40 ms at 50 Hz)")
+    go2.add_argument("--lin-vel-source", choices=["zenoh"],
+                     help="base linear velocity for a layout that reads it, from a state estimator on zenoh key "
+                          "[<key-prefix>/]unilegs/base_lin_vel (JSON [vx, vy, vz], body frame, m/s; this link's options)")
+    go2.add_argument("--lin-vel-timeout-ms", type=float, default=100.0,
+                     help="an estimator value older than this is none: the loop damps (default 100)")
     can = p.add_argument_group("can backend (MIT-mode motors)")
     can.add_argument("--can-config", help="TOML: interface, channel, rate_hz, [defaults], [motors.<joint>] id = ...")
     return p
@@ -160,11 +165,16 @@ def main(argv: list[str] | None = None) -> int:
         except ContractError as e:
             print(f"unilegs-run: refusing policy {policy_path}: {e}", file=sys.stderr)
             return EXIT_REFUSED
-        missing = sorted(policy.layout.needs - STATE_FIELDS[args.hal])
-        if missing:  # refused before any HAL is made: no real robot measures these (an estimator would be a source)
-            print(f"unilegs-run: refusing policy {policy_path}: layout {policy.layout.name} reads {', '.join(missing)}, "
-                  f"which --hal {args.hal} does not provide (only --hal sim has it, from the simulator's truth)",
+        if not 0 < args.lin_vel_timeout_ms < float("inf"):  # NaN fails this too
+            print(f"unilegs-run: --lin-vel-timeout-ms must be a positive number, got {args.lin_vel_timeout_ms}",
                   file=sys.stderr)
+            return EXIT_USAGE
+        provided = STATE_FIELDS[args.hal] | ({"base_lin_vel"} if args.lin_vel_source else set())
+        missing = sorted(policy.layout.needs - provided)
+        if missing:  # refused before any HAL is made: no real robot measures these, only an estimator can
+            print(f"unilegs-run: refusing policy {policy_path}: layout {policy.layout.name} reads {', '.join(missing)}, "
+                  f"which --hal {args.hal} does not provide (--hal sim has it from the simulator's truth; on a robot "
+                  "give --lin-vel-source zenoh with an estimator publishing it)", file=sys.stderr)
             return EXIT_REFUSED
         print(f"unilegs-run: policy {policy_path} ({policy.meta.get('robot')}, {policy.obs_size} obs, "
               f"layout {policy.layout.name})")
@@ -208,6 +218,14 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(signal.SIGTERM, previous)
 
 
+def _zenoh_options(args):
+    """The robot link's zenoh options (flags of the go2 group), for another session to the same network."""
+    from unilegs.hal.go2.transport import ZenohOptions
+
+    return ZenohOptions(connect=tuple(args.connect) or None, listen=tuple(args.listen) or None,
+                        prefix=args.key_prefix or None, config_file=args.zenoh_config, port=args.port)
+
+
 def _on_sigterm(stop: dict):
     """SIGTERM is handled like Ctrl-C: the loop damps, prints its summary and closes the recording. Returns the
     previous handler (None off the main thread, where signals cannot be handled)."""
@@ -224,7 +242,7 @@ def _on_sigterm(stop: dict):
 
 def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
     sources = [FixedCommand(velocity)]
-    loop = None
+    loop = lin_vel = None
     try:
         try:
             hal.open()
@@ -240,7 +258,17 @@ def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
             sources.insert(0, ZenohCommand((clock or RealClock()).now, timeout_s=config.safety.command_timeout_s))
         if args.hal == "go2":
             sources.insert(0, Go2RemoteInput(hal, desc.command_ranges))  # the wireless remote in LowState
-        loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, recorder)
+        if args.lin_vel_source:
+            from unilegs.runtime.clock import RealClock
+            from unilegs.runtime.estimate import ZenohLinVel
+
+            try:
+                lin_vel = ZenohLinVel((clock or RealClock()).now, _zenoh_options(args), args.lin_vel_timeout_ms / 1e3)
+            except (ConnectionError, ValueError) as e:  # the motors are not enabled yet
+                print(f"unilegs-run: --lin-vel-source zenoh: {e}", file=sys.stderr)
+                return EXIT_REFUSED
+        loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, recorder,
+                           lin_vel_source=lin_vel)
         loop.stop_reason = stop["reason"]
         stop["loop"] = loop
         stats = loop.run()
@@ -251,6 +279,8 @@ def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
         hal.close()
         for s in sources:
             s.close()
+        if lin_vel is not None:
+            lin_vel.close()
         if recorder is not None:
             recorder.close()
     print(stats.summary(dict(loop.safety.counts)))

@@ -97,7 +97,8 @@ class ControlLoop:
     """Runs one robot with one (optional) policy through a HAL."""
 
     def __init__(self, hal: HardwareInterface, desc: RobotDescription, policy=None, operator=None, clock=None,
-                 config: LoopConfig | None = None, recorder: McapRecorder | None = None, log=print) -> None:
+                 config: LoopConfig | None = None, recorder: McapRecorder | None = None, log=print,
+                 lin_vel_source=None) -> None:
         from unilegs.runtime.clock import RealClock
 
         self.hal, self.desc, self.policy = hal, desc, policy
@@ -113,6 +114,7 @@ class ControlLoop:
         self.overrun_s = self.cfg.safety.overrun_s if self.cfg.safety.overrun_s is not None else 2.5 * self.period
         self.mapping = LayoutActionMapping(self.policy_layout)
         self.history = LayoutObservation(self.policy_layout)  # the newest frames, stacked as the policy reads them
+        self.lin_vel = lin_vel_source  # base_lin_vel from an estimator (runtime/estimate.py) where the HAL has none
         self.kp_walk = self.policy_layout.to_robot(self.policy_layout.kp)
         self.kd_walk = self.policy_layout.to_robot(self.policy_layout.kd)
         lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
@@ -130,6 +132,7 @@ class ControlLoop:
         self._limit_logged: dict[str, float] = {}
         self._walk_started, self._walk_state = False, None
         self._warm_cmd, self._rehearse_s = np.zeros(3), 0.0
+        self._overshoot = 0.0
         self.stop_reason = "Ctrl-C"  # what a KeyboardInterrupt means (the CLI maps SIGTERM onto it)
 
     # ---- mode changes ---------------------------------------------------------------------------------------------
@@ -199,7 +202,9 @@ class ControlLoop:
                 if self._damp_expired(now):
                     break
                 t0 = time.perf_counter()
-                late = max(0.0, now - deadline)
+                # a tick given up after a stall still counts: its overshoot is this tick's lateness (overrun watchdog)
+                late = max(0.0, now - deadline, self._overshoot)
+                self._overshoot = 0.0
                 self.stats.late.append(late)
                 self._tick(now, late)
                 compute = time.perf_counter() - t0
@@ -225,6 +230,7 @@ class ControlLoop:
         now = self.clock.now()
         if now > deadline:
             self.stats.missed += 1
+            self._overshoot = now - deadline  # how late the missed deadline would have been served
             skip = math.ceil((now - deadline) / self.period)
             self.stats.skipped += skip
             deadline += skip * self.period
@@ -404,7 +410,8 @@ class ControlLoop:
         """The policy's newest frame from a HAL state (its layout's terms: IMU gyro and quaternion, joints, command,
         last action, ...); for our own contract exactly ``contract.observation_frame``."""
         velocity = np.clip(velocity, self.cmd_lo, self.cmd_hi)
-        return self.history.frame(state, velocity, self._prev_action)
+        lin_vel = None if self.lin_vel is None else self.lin_vel.latest(self.clock.now())
+        return self.history.frame(state, velocity, self._prev_action, lin_vel)
 
     def _record(self, now: float, late: float, state: RobotState | None, op: OperatorInput,
                 cmd: JointCommand | None, action: np.ndarray | None) -> None:
