@@ -22,7 +22,6 @@ import json
 import queue
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -184,7 +183,7 @@ BOUNDED_EVENTS = 1000
 """Transitions, faults and notes kept for the summary; later ones are counted, not stored."""
 
 
-class _Bounded(deque):
+class _Bounded(list):
     """A list that keeps its first ``BOUNDED_EVENTS`` items and counts the rest (a fault repeating every tick)."""
 
     def __init__(self) -> None:

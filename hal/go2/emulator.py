@@ -138,7 +138,7 @@ class Go2Emulator:
     def _on_lowcmd(self, sample) -> None:
         # who sent it: unilegs controllers tag their samples with a session id (zenoh attachment); others do not.
         # Two keys here mean two commanders reached the robot.
-        att = sample.attachment
+        att = getattr(sample, "attachment", None)
         src = att.to_bytes().hex()[:8] if att is not None else "untagged"
         with self._lock:
             by_src = self.stats["lowcmd_sources"]
