@@ -59,7 +59,10 @@ def wrap_policy(source: str | Path, layout_file: str | Path, robot: str, output:
     del model.metadata_props[:]
     onnx.helper.set_model_props(model, {**kept, **meta})
     model.producer_name = "unilegs"
-    onnx.checker.check_model(model)
+    try:
+        onnx.checker.check_model(model)
+    except onnx.checker.ValidationError as e:
+        raise ContractError(f"{source}: the wrapped model is not valid ONNX ({str(e).splitlines()[0]})") from None
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".partial")
     try:
@@ -127,11 +130,15 @@ def _from_torchscript(source: Path, layout: PolicyLayout):
         raise LayoutError(f"{source}: maps (2, {layout.size}) to {shape}, the layout needs "
                           f"(2, {len(layout.joint_names)}) (one action per joint)")
     buf = io.BytesIO()
-    with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()):
-        warnings.simplefilter("ignore")
-        torch.onnx.export(module, (example,), buf, dynamo=False, opset_version=OPSET,
-                          input_names=[layout.input_name], output_names=[layout.output_name],
-                          dynamic_axes={layout.input_name: {0: "batch"}, layout.output_name: {0: "batch"}})
+    try:
+        with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()):
+            warnings.simplefilter("ignore")
+            torch.onnx.export(module, (example,), buf, dynamo=False, opset_version=OPSET,
+                              input_names=[layout.input_name], output_names=[layout.output_name],
+                              dynamic_axes={layout.input_name: {0: "batch"}, layout.output_name: {0: "batch"}})
+    except Exception as e:  # an operator the exporter cannot map, control flow it cannot trace
+        raise ContractError(f"{source}: cannot be converted to ONNX ({type(e).__name__}: "
+                            f"{str(e).splitlines()[0] if str(e) else ''})") from None
     model = onnx.load_from_string(buf.getvalue())
 
     def reference(obs: np.ndarray) -> np.ndarray:

@@ -59,7 +59,8 @@ def inputs(seed, steps=1):
 
 
 def test_every_shipped_layout_resolves_for_go2_and_round_trips_through_metadata():
-    assert {"unilegs", "legged_gym_go2", "isaaclab_velocity_go2", "mjlab_velocity_go2"} <= set(available_layouts())
+    # every shipped layout has its own equivalence test below: a new file must come with one
+    assert set(available_layouts()) == {"unilegs", "legged_gym_go2", "isaaclab_velocity_go2", "mjlab_velocity_go2"}
     for name in available_layouts():
         layout = load_layout(name).resolve(GO2)
         back = PolicyLayout.from_dict(json.loads(layout.to_json())).bind(GO2)
