@@ -91,7 +91,11 @@ def main(argv: list[str] | None = None) -> int:
                       remote=remote, faults=EmulatorFaults())
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
-    emu.start()
+    try:
+        emu.start()
+    except (ValueError, ConnectionError) as e:  # a bad --zenoh-config, a port in use
+        print(f"unilegs-emulate: {e}", file=sys.stderr)
+        return 2
     print(f"unilegs-emulate: Go2 ({args.model}) publishing {opts.lowstate_key}, listening for {opts.lowcmd_key} on "
           f"{opts.describe()}", flush=True)
     next_report = 0.0

@@ -97,7 +97,7 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
     mode = opts.effective_mode
     if mode not in ("peer", "client"):
         raise ValueError(f"zenoh mode must be 'peer' or 'client', got {opts.mode!r}")
-    conf = zenoh.Config.from_file(str(opts.config_file)) if opts.config_file else zenoh.Config()
+    conf = _load_file(opts.config_file) if opts.config_file else zenoh.Config()
     pristine = zenoh.Config()
 
     def unset(key: str) -> bool:
@@ -121,6 +121,17 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
     # so a controller started before the emulator connects promptly.
     put("connect/retry", {"period_init_ms": 250, "period_max_ms": 500, "period_increase_factor": 1.5}, False)
     return conf
+
+
+def _load_file(path: str | Path) -> zenoh.Config:
+    """A zenoh JSON5 file; a missing or malformed one is a ``ValueError`` with one line (zenoh's text spans several,
+    with a source location)."""
+    try:
+        return zenoh.Config.from_file(str(path))
+    except Exception as e:  # zenoh.ZError
+        lines = [ln.strip(" |=^-") for ln in str(e).splitlines()]
+        detail = " ".join(ln.split(" at /")[0] for ln in lines if ln.strip())
+        raise ValueError(f"--zenoh-config {path}: not a usable zenoh config ({detail})") from None
 
 
 def open_session(opts: ZenohOptions, retry_s: float = 5.0) -> zenoh.Session:

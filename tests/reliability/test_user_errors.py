@@ -313,3 +313,17 @@ def test_entry_points_end_user_errors_without_traceback(name):
     assert r.returncode == 2, (r.returncode, r.stderr)
     err = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert "Traceback" not in r.stderr and len(err) == 1 and err[0].startswith(f"{name}: "), r.stderr
+
+
+@pytest.mark.parametrize("content", [None, "{ bad json"], ids=["missing", "malformed"])
+def test_bad_zenoh_config_is_refused(content, tmp_path, capsys):
+    from unilegs.hal.go2 import emulate_cli
+
+    path = tmp_path / "z.json5"
+    if content is not None:
+        path.write_text(content)
+    assert cli.main(["--hal", "go2", "--no-policy", "--zenoh-config", str(path)]) == cli.EXIT_USAGE
+    assert "--zenoh-config" in one_line_error(capsys, "unilegs-run: ")
+    assert emulate_cli.main(["go2", "--zenoh-config", str(path), "--duration", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and err.strip().startswith("unilegs-emulate: --zenoh-config"), err
