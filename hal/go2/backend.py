@@ -62,8 +62,10 @@ from unilegs.hal.go2.messages import (
 from unilegs.hal.go2.transport import ZenohOptions, open_session
 
 _SC = LOWSTATE_COLS
-CLOCK_DRIFT = 2e-4
-"""s/s the robot-to-local clock offset may grow by (twice a typical crystal's 100 ppm)."""
+CLOCK_DRIFT = 1e-3
+"""s/s the robot-to-local clock offset may grow by: two crystals drift apart by up to ~100 ppm, and NTP slews
+CLOCK_MONOTONIC by up to 500 ppm. A delay that grows slower than this is absorbed as drift; one that appears at once
+(congestion, a 50 ms delay) is seen within ``2.5 * max_state_age_s``."""
 
 
 def sdk_index_map(joint_names: Sequence[str]) -> np.ndarray:
@@ -418,8 +420,8 @@ class Go2Hal(HardwareInterface):
 
     def _track_age(self, t: float) -> None:
         """Map the robot's tick onto the local clock (caller holds _state_lock). The offset is the smallest
-        local-minus-robot time seen: the least-delayed frame. It may creep up by ``CLOCK_DRIFT`` (two crystals drift
-        apart by up to ~100 ppm), so a steady delay that starts mid-run shows as age for minutes, not forever."""
+        local-minus-robot time seen: the least-delayed frame. It may creep up by ``CLOCK_DRIFT`` (crystal drift, NTP
+        slew), so a steady delay that starts mid-run shows as age for tens of seconds, not forever."""
         robot_t = self._tick_ms / 1e3
         offset = t - robot_t
         if self._offset is None:

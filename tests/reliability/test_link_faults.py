@@ -235,3 +235,37 @@ def test_link_warning_accepts_mutual_tls(tmp_path):
     server_only = tmp_path / "tls.json5"
     server_only.write_text('{ transport: { link: { protocols: ["tls"], tls: { root_ca_certificate: "/x/ca.pem" } } } }')
     assert link_warning(ZenohOptions(connect=("tls/192.168.123.18:7447",), config_file=Path(server_only)))
+
+
+class _Sample:
+    def __init__(self, payload: bytes) -> None:
+        self.payload = SimpleNamespace(to_bytes=lambda: payload)
+        self.attachment = None
+
+
+def test_state_age_from_the_robot_tick_across_the_u32_wrap():
+    """The age estimator alone, frames fed by hand: the tick's offset to our clock is learned, a tick wrapping
+    past 2^32 is still fresh, a 60 ms late frame reads as 60 ms, a tick going backwards is rejected."""
+    from unilegs.hal.go2.messages import GO2_MOTOR_NAMES, LowState
+
+    hal = Go2Hal(GO2_MOTOR_NAMES)  # never opened: _on_state is fed by hand
+    st = LowState.go2()
+    t0, base = time.monotonic(), (1 << 32) - 40  # the robot's ms tick wraps 40 ms in
+
+    def feed(late_ms: float = 0.0) -> None:
+        st.tick = (base + int((time.monotonic() - t0) * 1e3 - late_ms)) % (1 << 32)
+        hal._on_state(_Sample(st.encode()))
+
+    for _ in range(50):
+        feed()
+        time.sleep(0.002)
+    s = hal.stats
+    assert s["frames"] >= 45 and s["old_tick"] == 0, s  # crossed the wrap without a rejection
+    assert s["state_age_ms"] < 20.0, s  # loose: this VM can stall between the two clock reads
+    time.sleep(0.002)
+    feed(late_ms=60.0)  # the same wall time, sampled 60 ms earlier: older than the last frame -> rejected
+    assert hal.stats["old_tick"] == 1
+    time.sleep(0.07)
+    feed(late_ms=60.0)  # a fresh tick that arrives 60 ms after it was sampled
+    s = hal.stats
+    assert 55.0 < s["state_age_ms"] < 100.0 and s["late_frames"] == 1, s
