@@ -149,7 +149,8 @@ def test_a_small_delay_does_not_damp(go2):
     assert r.trigger.t is not None, "never walked"
     assert r.loop.fault is None and not r.hal.stats["faults"], (r.loop.fault, r.hal.stats["faults"])
     assert r.probe.ticks[-1][1] == "WALK"  # walked to the end of the run
-    assert 5.0 < r.probe.counters[-1]["state_age_ms"] < 40.0, r.probe.counters[-1]
+    # 10 ms, less what the offset may creep meanwhile (1 ms/s, ~2 s): seen, and below the 40 ms bound
+    assert 3.0 < r.probe.counters[-1]["state_age_ms"] < 40.0, r.probe.counters[-1]
 
 
 def test_a_second_commander_while_walking_damps(go2):
