@@ -223,7 +223,9 @@ def load_layout(name_or_path: str | Path) -> LayoutFile:
     try:
         raw = tomllib.loads(path.read_text())
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise LayoutError(f"{path}: not valid TOML: {e}") from e
+        raise LayoutError(f"{path}: not valid TOML: {e}") from None
+    except OSError as e:
+        raise LayoutError(f"cannot read layout {path}: {e.strerror or e}") from None
     return LayoutFile(raw, str(path))
 
 
@@ -346,14 +348,10 @@ class LayoutFile:
         return layout.bind(desc)
 
 
-_NATIVE: dict[str, PolicyLayout] = {}
-
-
 def native_layout(desc: RobotDescription) -> PolicyLayout:
-    """Our contract as a layout for ``desc`` (what a file written by ``unilegs-export`` without a layout means)."""
-    if desc.name not in _NATIVE:
-        _NATIVE[desc.name] = load_layout(NATIVE).resolve(desc)
-    return _NATIVE[desc.name]
+    """Our contract as a layout for ``desc`` (what a file written by ``unilegs-export`` without a layout means).
+    Resolved each time (about a millisecond): a cache by robot name would serve a stale layout to an edited .toml."""
+    return load_layout(NATIVE).resolve(desc)
 
 
 def check_layout_metadata(meta: dict, desc: RobotDescription) -> PolicyLayout:

@@ -205,3 +205,27 @@ def test_layout_error_is_a_contract_error():
     from unilegs.contract import ContractError
 
     assert issubclass(LayoutError, ContractError)
+
+
+def test_wrapped_file_matches_the_torchscript_on_the_observations_the_runtime_assembles(wrapped, go2):
+    """Parity on real inputs: every observation the loop fed the wrapped file during a walk, through the source."""
+    from helpers import lockstep_loop
+
+    class Recording:  # the policy as the loop sees it, keeping what it was given and what it answered
+        def __init__(self, policy):
+            self.policy, self.layout, self.meta, self.seen = policy, policy.layout, policy.meta, []
+
+        def __call__(self, obs):
+            action = self.policy(obs)
+            self.seen.append((obs.copy(), action.copy()))
+            return action
+
+    policy = Recording(OnnxPolicy.load(wrapped, go2))
+    hal, loop, _ = lockstep_loop(go2, policy, duration=6.0)
+    loop.run()
+    hal.close()
+    obs = np.stack([o for o, _ in policy.seen]).astype(np.float32)
+    assert loop.fault is None and len(obs) >= 120
+    with torch.no_grad():
+        want = torch.jit.load(str(MOTION)).eval()(torch.from_numpy(obs)).numpy()
+    np.testing.assert_allclose(np.stack([a for _, a in policy.seen]), want, rtol=0, atol=1e-5)
