@@ -143,6 +143,14 @@ def make_hal(args: argparse.Namespace, desc):
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:  # Ctrl-C while loading (the loop and the startup handle their own): no traceback
+        print("unilegs-run: interrupted; no motor was enabled", file=sys.stderr)
+        return 130
+
+
+def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         desc = load_robot(args.robot)
