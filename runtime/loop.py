@@ -6,7 +6,8 @@
 
 * PASSIVE: kp = 0, small kd; the motors only brake. Targets follow the measured pose.
 * STAND: a ramp from the pose measured on entry to the default pose over ``stand_s`` (2 s), stand gains.
-* WALK: the policy; observation from the shared contract, H-frame history, action mapping, policy gains.
+* WALK: the policy; observation, history, action mapping and gains from its layout (``unilegs.layout``: our
+  contract, or the layout a wrapped file declares).
 * DAMP: kp = 0, kd > 0 through ``hal.damp()``; nothing leaves it but the end of the run.
 
 Each tick: wait for the absolute deadline (no drift) -> read state -> watchdogs -> operator input -> command for the
