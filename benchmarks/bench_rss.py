@@ -45,7 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     cmd = [sys.executable, "-m", "unilegs.runtime.cli", "--hal", "sim", "--cmd", "0.5,0,0",
            "--duration", f"{seconds + 5:.0f}", "--record", record, *args.extra]
     print("running:", " ".join(cmd), flush=True)
-    child = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # the child's console goes to a file: a pipe nobody reads fills after ~8 minutes of "safety limit" lines and
+    # then blocks the control loop on print() (the first 30-minute run here ended in an overrun DAMP that way)
+    log_path = Path(tmp.name) / "run.log"
+    log = open(log_path, "w")  # noqa: SIM115 - closed below
+    child = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, text=True)
     t0 = time.monotonic()
     time.sleep(args.warmup)
     samples: list[tuple[float, float]] = []
@@ -59,7 +63,9 @@ def main(argv: list[str] | None = None) -> int:
         if t >= seconds:
             break
         time.sleep(min(args.every, max(seconds - t, 0.1)))
-    out = child.communicate(timeout=120)[0]
+    child.wait(timeout=120)
+    log.close()
+    out = log_path.read_text()
     tail = [line for line in out.splitlines() if line.startswith("  ") or "FAULT" in line]
     print("\n".join(tail[-14:]))
     if len(samples) < 2:

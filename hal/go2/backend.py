@@ -140,6 +140,8 @@ class Go2Hal(HardwareInterface):
         self._offset_t = 0.0
         self._sample_t = 0.0  # local time at which the newest state was sampled on the robot (estimated)
         self._timely_t = 0.0  # local arrival of the last frame within max_state_age_s of its sampling
+        self._controllers: set[str] = set()  # other unilegs controllers' session ids (liveliness tokens)
+        self._token = None
         self._stats: dict = self._fresh_stats()
 
         self._cmd_lock = threading.Lock()  # guards the target frame and every put
@@ -159,7 +161,7 @@ class Go2Hal(HardwareInterface):
         return {
             "frames": 0, "repeated_tick": 0, "old_tick": 0, "bad_size": 0, "bad_header": 0, "bad_head": 0,
             "bad_crc": 0, "last_bad_frame": "", "late_frames": 0, "state_age_ms": 0.0, "max_state_age_ms": 0.0,
-            "published": 0, "foreign_lowcmd": 0, "faults": [],
+            "published": 0, "foreign_lowcmd": 0, "other_controllers": 0, "controllers_seen": 0, "faults": [],
         }  # fmt: skip
 
     # ---- HardwareInterface -------------------------------------------------------------------------------------
@@ -188,7 +190,11 @@ class Go2Hal(HardwareInterface):
         self._subs = [
             s.declare_subscriber(self.opts.lowstate_key, self._on_state),
             s.declare_subscriber(self.opts.lowcmd_key, self._on_lowcmd, allowed_origin=zenoh.Locality.REMOTE),
+            # every unilegs controller of this robot announces itself: two started together (neither publishing
+            # yet, so the owner check sees nothing) both see the other's token and refuse to enable
+            s.liveliness().declare_subscriber(self._controller_key("*"), self._on_controller, history=True),
         ]
+        self._token = s.liveliness().declare_token(self._controller_key(self.session_id.hex()))
         self._pub = s.declare_publisher(
             self.opts.lowcmd_key,
             congestion_control=zenoh.CongestionControl.DROP,  # a late command is worthless; never block the loop
@@ -251,6 +257,13 @@ class Go2Hal(HardwareInterface):
         time.sleep(self.owner_check_s)
         with self._state_lock:
             foreign_t, state_t = self._foreign_t, self._state_t
+        with self._state_lock:
+            others = sorted(self._controllers)
+        if others:
+            raise HalError(
+                f"another unilegs controller is connected to this robot (zenoh liveliness "
+                f"{self._controller_key(others[0][:8] + '...')}); stop it first and enable again"
+            )
         if foreign_t >= start - self.owner_check_s:
             raise HalError(
                 f"another process is publishing {self.opts.lowcmd_key} (a sample arrived in the last "
@@ -449,6 +462,21 @@ class Go2Hal(HardwareInterface):
             self._fault(f"another process is publishing {self.opts.lowcmd_key} while we command the robot "
                         "(a second controller); damping")
 
+    def _controller_key(self, session: str) -> str:
+        return f"unilegs/controller/{self.opts.lowcmd_key}/{session}"
+
+    def _on_controller(self, sample: zenoh.Sample) -> None:
+        session = str(sample.key_expr).rsplit("/", 1)[-1]
+        if session == self.session_id.hex():
+            return
+        with self._state_lock:
+            if sample.kind == zenoh.SampleKind.PUT:
+                self._controllers.add(session)
+                self._stats["controllers_seen"] += 1
+            else:
+                self._controllers.discard(session)
+            self._stats["other_controllers"] = len(self._controllers)
+
     def _no_state_message(self, opened: bool = True) -> str:
         key, st = self.opts.lowstate_key, self.stats
         bad = {k: st[k] for k in ("bad_size", "bad_header", "bad_head", "bad_crc") if st[k]}
@@ -469,7 +497,8 @@ class Go2Hal(HardwareInterface):
     def _shutdown_session(self) -> None:
         with self._cmd_lock:
             pub, self._pub = self._pub, None
-        for ent in [*self._subs, pub]:
+        token, self._token = self._token, None
+        for ent in [*self._subs, pub, token]:
             try:
                 if ent is not None:
                     ent.undeclare()

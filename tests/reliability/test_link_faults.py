@@ -270,3 +270,33 @@ def test_state_age_from_the_robot_tick_across_the_u32_wrap():
     feed(late_ms=60.0)  # a fresh tick that arrives 60 ms after it was sampled
     s = hal.stats
     assert 55.0 < s["state_age_ms"] < 100.0 and s["late_frames"] == 1, s
+
+
+def test_two_controllers_started_together_both_refuse(go2):
+    """Neither publishes before enable(), so the owner check alone would let both enable: the liveliness tokens
+    every Go2Hal declares make each see the other and refuse; once one is gone the other enables."""
+    port = free_port()
+    emu = Go2Emulator(go2, options=ZenohOptions(port=port), cmd_timeout_s=1.0, damp_kd=go2.damp_kd)
+    emu.start()
+    a = Go2Hal(list(go2.joint_names), ZenohOptions(port=port), damp_kd=go2.damp_kd)
+    b = Go2Hal(list(go2.joint_names), ZenohOptions(port=port), damp_kd=go2.damp_kd)
+    try:
+        a.open()
+        b.open()
+        for hal in (a, b):
+            try:
+                hal.enable()
+                raise AssertionError("enabled next to another controller")
+            except Exception as e:  # noqa: BLE001
+                assert "another unilegs controller" in str(e), e
+        b.close()
+        deadline = time.monotonic() + 3.0
+        while a.stats["other_controllers"] and time.monotonic() < deadline:
+            time.sleep(0.05)
+        a.enable()  # alone now
+        assert a.lifecycle.value == "active"
+    finally:
+        a.close()
+        b.close()
+        emu.stop()
+    assert set(emu.stats["lowcmd_sources"]) == {a.session_id.hex()[:8]}  # only a ever commanded
