@@ -229,3 +229,12 @@ def test_wrapped_file_matches_the_torchscript_on_the_observations_the_runtime_as
     with torch.no_grad():
         want = torch.jit.load(str(MOTION)).eval()(torch.from_numpy(obs)).numpy()
     np.testing.assert_allclose(np.stack([a for _, a in policy.seen]), want, rtol=0, atol=1e-5)
+
+
+def test_unilegs_run_walks_the_wrapped_file(wrapped, capsys):
+    """The README's command, in lockstep: the CLI path from file to motors, no fault."""
+    rc = run_cli.main(["--hal", "sim", "--robot", "go2", "--policy", str(wrapped), "--cmd", "0.5,0,0",
+                       "--lockstep", "--duration", "6"])
+    out = capsys.readouterr().out
+    assert rc == run_cli.EXIT_OK, out
+    assert "48 obs, layout legged_gym_go2" in out and "STAND->WALK" in out and "faults          none" in out
