@@ -23,7 +23,7 @@ import torch
 
 from unilegs.export.onnx_io import export_policy
 from unilegs.robot import load_robot
-from unilegs.training.distill import PRESETS
+from unilegs.training.distill import DISTILL_PRESETS
 from unilegs.training.students import (
     BASE_DESC_SIZE, BASE_OBS_SIZE, JOINT_DESC_SIZE, JOINT_OBS_SIZE, RobotPolicy, make_student, parameter_count,
 )
@@ -70,7 +70,7 @@ def main() -> None:
           "latency on Go2 (ms, p50 / p99)")
     with tempfile.TemporaryDirectory() as tmp:
         for preset in ("paper", "cpu"):
-            for kind, hp in PRESETS[preset]["students"].items():
+            for kind, hp in DISTILL_PRESETS[preset].students.items():
                 torch.manual_seed(0)
                 model = make_student(kind, **hp)
                 torch.set_num_threads(1)

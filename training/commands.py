@@ -34,9 +34,9 @@ class CommandSampler:
     def __init__(self, desc: RobotDescription, cfg: dict, num_envs: int, dt: float, rng: np.random.Generator,
                  ) -> None:
         self.lo, self.hi = command_ranges(desc, cfg)
-        self.resample_s = tuple(cfg.get("resample_s", (4.0, 8.0)))
-        self.standing_prob = float(cfg.get("standing_prob", 0.0))
-        self.min_speed = float(cfg.get("min_speed", 0.0))
+        self.resample_s = tuple(cfg["resample_s"])
+        self.standing_prob = float(cfg["standing_prob"])
+        self.min_speed = float(cfg["min_speed"])
         self.dt, self.rng = dt, rng
         self.commands = np.zeros((num_envs, 3))
         self.timer = np.zeros(num_envs, dtype=np.int64)

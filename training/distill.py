@@ -18,7 +18,6 @@ Read top to bottom, one run is:
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass, field
@@ -26,9 +25,11 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 from torch import nn
 
 from unilegs.robot import RobotDescription, load_robot
+from unilegs.training.presets import env_config_of
 from unilegs.training.students import (
     STUDENT_FORMAT, RobotPolicy, augment_descriptors, base_descriptor, joint_descriptor, make_student, parameter_count,
     split_observation,
@@ -37,26 +38,40 @@ from unilegs.training.students import (
 TRAIN_ROBOTS = ("a1", "aliengo", "anymal", "hexapod", "octopod")
 TEST_ROBOT = "go2"
 
-PRESETS = {
+@dataclass(frozen=True)
+class DistillPreset:
+    """Sizes of one distillation run (``unilegs-train collect|student --preset``)."""
+
+    pairs: int              # (obs, teacher action) pairs collected per training robot
+    epochs: int
+    batch_size: int
+    lr: float
+    patience: int           # epochs without a better validation loss before early stopping
+    collect_envs: int
+    dagger_rounds: int
+    dagger_pairs: int       # pairs per robot and DAgger round
+    descriptor_noise: float  # the strength of ``students.augment_descriptors`` on training batches (0 = off)
+    students: dict          # kind -> ``make_student`` hyperparameters ({} = the paper's size)
+
+
+DISTILL_PRESETS = {
     # paper: 1M pairs per robot, 500 epochs at batch 2048, the paper's students (2.95M / 3.02M parameters)
-    # descriptor_noise: the strength of ``students.augment_descriptors`` on training batches (0 = off)
-    "paper": {"pairs": 1_000_000, "epochs": 500, "batch_size": 2048, "lr": 3e-4, "patience": 30,
-              "collect_envs": 1024, "dagger_rounds": 3, "dagger_pairs": 200_000, "descriptor_noise": 0.4,
-              "students": {"transformer": {}, "mlp": {}}},
-    # cpu: what fits a 2-core machine in minutes. The paper's Transformer trains at 173-185 / 374-413 samples/s on
-    # 1 / 2 cores here (benchmarks/bench_students.py), so 200k pairs x 12 epochs would take hours. The cpu
-    # Transformer has half the width (d 128, 4 heads of 32) and 2 layers; the MLP keeps the paper's 3:4:4:2 shape;
-    # they stay near parameter parity (449,025 vs 437,624).
-    # 64 envs x 625 steps: 12.5 s per env (two to three commands each), not 128 x 6 s of mostly stand-up transients
-    "cpu": {"pairs": 40_000, "epochs": 12, "batch_size": 1024, "lr": 1e-3, "patience": 4,
-            "collect_envs": 64, "dagger_rounds": 1, "dagger_pairs": 20_000, "descriptor_noise": 0.4,
-            "students": {"transformer": {"d_model": 128, "heads": 4, "layers": 2, "ff": 512},
-                         "mlp": {"hidden": (240, 320, 320, 160)}}},
+    "paper": DistillPreset(pairs=1_000_000, epochs=500, batch_size=2048, lr=3e-4, patience=30, collect_envs=1024,
+                           dagger_rounds=3, dagger_pairs=200_000, descriptor_noise=0.4,
+                           students={"transformer": {}, "mlp": {}}),
+    # cpu: what fits a 2-core machine in minutes (benchmarks/bench_students.py has the paper size's training rate).
+    # The cpu Transformer has half the width (d 128, 4 heads of 32) and 2 layers; the MLP keeps the paper's 3:4:4:2
+    # shape; they stay near parameter parity. 64 envs x 625 steps: 12.5 s per env (two to three commands each), not
+    # 128 x 6 s of mostly stand-up transients.
+    "cpu": DistillPreset(pairs=40_000, epochs=12, batch_size=1024, lr=1e-3, patience=4, collect_envs=64,
+                         dagger_rounds=1, dagger_pairs=20_000, descriptor_noise=0.4,
+                         students={"transformer": {"d_model": 128, "heads": 4, "layers": 2, "ff": 512},
+                                   "mlp": {"hidden": (240, 320, 320, 160)}}),
     # tiny: tests
-    "tiny": {"pairs": 256, "epochs": 2, "batch_size": 64, "lr": 1e-3, "patience": 2,
-             "collect_envs": 8, "dagger_rounds": 1, "dagger_pairs": 128, "descriptor_noise": 0.4,
-             "students": {"transformer": {"d_model": 32, "heads": 2, "layers": 1, "ff": 64},
-                          "mlp": {"hidden": (64, 64)}}},
+    "tiny": DistillPreset(pairs=256, epochs=2, batch_size=64, lr=1e-3, patience=2, collect_envs=8, dagger_rounds=1,
+                          dagger_pairs=128, descriptor_noise=0.4,
+                          students={"transformer": {"d_model": 32, "heads": 2, "layers": 1, "ff": 64},
+                                    "mlp": {"hidden": (64, 64)}}),
 }
 
 
@@ -92,6 +107,7 @@ def rollout_pairs(desc: RobotDescription, driver, labeller, pairs: int, num_envs
     rng = np.random.default_rng(seed)
     obs_buf, act_buf, have = [], [], 0
     obs = env.get_observations()["policy"].numpy()
+    bar = tqdm(total=pairs, desc=f"pairs {desc.name}", unit="pair", leave=False, disable=None)  # terminals only
     with torch.inference_mode():
         while have < pairs:
             label = np.asarray(labeller(obs), dtype=np.float32)
@@ -99,9 +115,11 @@ def rollout_pairs(desc: RobotDescription, driver, labeller, pairs: int, num_envs
             obs_buf.append(obs.copy())
             act_buf.append(np.clip(label, -1.0, 1.0))
             have += len(obs)
+            bar.update(len(obs))
             noisy = drive + rng.normal(0.0, action_noise, drive.shape).astype(np.float32)
             out, _, _, _ = env.step(torch.from_numpy(np.clip(noisy, -1.0, 1.0)))
             obs = out["policy"].numpy()
+    bar.close()
     return RobotData(desc.name, np.concatenate(obs_buf)[:pairs], np.concatenate(act_buf)[:pairs])
 
 
@@ -110,7 +128,7 @@ def collect(teacher_checkpoint: str | Path, pairs: int, num_envs: int, seed: int
     from unilegs.training.evaluate import load_teacher
 
     desc, act, cfg = load_teacher(teacher_checkpoint)
-    return rollout_pairs(desc, act, act, pairs, num_envs, seed, cfg)
+    return rollout_pairs(desc, act, act, pairs, num_envs, seed, env_config_of(cfg))
 
 
 # ---- 2. offline distillation ----------------------------------------------------------------------------------------
@@ -177,7 +195,7 @@ def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 
     for epoch in range(epochs):
         model.train()
         total = 0.0
-        for _ in range(steps_per_epoch):
+        for _ in tqdm(range(steps_per_epoch), desc=f"epoch {epoch}", unit="batch", leave=False, disable=None):
             loss = sum(_loss(model, s, torch.randint(len(s.obs), (per_robot,)), descriptor_noise)
                        for s in train) / len(train)
             opt.zero_grad(set_to_none=True)
@@ -237,8 +255,8 @@ def dagger(model: nn.Module, datasets: list[RobotData], teachers: dict[str, str]
     for r in range(rounds):
         for robot, ckpt in teachers.items():
             desc, teacher, cfg = load_teacher(ckpt)
-            new = rollout_pairs(desc, student_act_fn(model, desc), teacher, pairs, num_envs, seed + 100 * (r + 1), cfg,
-                                action_noise=0.0)
+            new = rollout_pairs(desc, student_act_fn(model, desc), teacher, pairs, num_envs, seed + 100 * (r + 1),
+                                env_config_of(cfg), action_noise=0.0)
             data[robot] = data[robot].extend(new)
         log(f"dagger round {r + 1}: {sum(len(d.obs) for d in data.values())} pairs")
         model = distill(list(data.values()), model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed + r,
@@ -282,7 +300,3 @@ def format_table(table: dict, students: list[str]) -> str:
         lines.append(f"| {names[TEST_ROBOT]} | 1.0000 | " + " | ".join(f"{table[TEST_ROBOT][s]:.4f}" for s in students)
                      + " |")
     return "\n".join(lines)
-
-
-def save_table(table: dict, path: str | Path) -> None:
-    Path(path).write_text(json.dumps(table, indent=2))

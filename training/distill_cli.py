@@ -19,10 +19,8 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from unilegs.training.distill import (
-    PRESETS, TEST_ROBOT, TRAIN_ROBOTS, RobotData, dagger, distill, format_table, normalized_rewards, save_student,
+    DISTILL_PRESETS, TEST_ROBOT, TRAIN_ROBOTS, RobotData, dagger, distill, format_table, normalized_rewards, save_student,
 )
 from unilegs.training.students import CheckpointError, load_student
 
@@ -30,13 +28,13 @@ from unilegs.training.students import CheckpointError, load_student
 def add_parsers(sub) -> None:
     c = sub.add_parser("collect", help="roll out every training teacher and store (obs, teacher action) pairs")
     _teacher_args(c)
-    c.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
+    c.add_argument("--preset", choices=sorted(DISTILL_PRESETS), default="cpu")
     c.add_argument("--out", default="runs/distill/data")
     c.add_argument("--seed", type=int, default=0)
     s = sub.add_parser("student", help="distil the collected pairs into one student")
     s.add_argument("--kind", choices=("transformer", "mlp"), required=True)
     s.add_argument("--data", default="runs/distill/data")
-    s.add_argument("--preset", choices=sorted(PRESETS), default="cpu")
+    s.add_argument("--preset", choices=sorted(DISTILL_PRESETS), default="cpu")
     s.add_argument("--epochs", type=int, help="default: the preset's")
     s.add_argument("--dagger", action="store_true", help="refine with DAgger rounds (needs --teachers)")
     s.add_argument("--dagger-rounds", type=int, help="default: the preset's")
@@ -83,10 +81,10 @@ def collect_main(args) -> int:
               file=sys.stderr)
         if not teachers:
             return 2
-    p = PRESETS[args.preset]
+    p = DISTILL_PRESETS[args.preset]
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for robot, ckpt in teachers.items():
-        data = collect(ckpt, p["pairs"], p["collect_envs"], args.seed)
+        data = collect(ckpt, p.pairs, p.collect_envs, args.seed)
         data.save(Path(args.out) / f"{robot}.npz")
         print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}")
     return 0
@@ -99,9 +97,9 @@ def student_main(args) -> int:
     if not datasets:
         print(f"unilegs-train student: no datasets in {args.data} (run unilegs-train collect)", file=sys.stderr)
         return 2
-    p = PRESETS[args.preset]
-    epochs = args.epochs or p["epochs"]
-    print(f"unilegs-train student: {args.kind} {p['students'][args.kind] or '(paper size)'} on "
+    p = DISTILL_PRESETS[args.preset]
+    epochs = args.epochs or p.epochs
+    print(f"unilegs-train student: {args.kind} {p.students[args.kind] or '(paper size)'} on "
           f"{[d.robot for d in datasets]}, {sum(len(d.obs) for d in datasets)} pairs, {epochs} epochs")
     model, history, best_val, seconds = None, [], float("nan"), 0.0
     if args.init:
@@ -116,17 +114,17 @@ def student_main(args) -> int:
             return 2
         history, best_val = meta.get("history", []), meta.get("best_val_mse", best_val)
     if not (args.init and args.dagger):
-        res = distill(datasets, kind=args.kind, epochs=epochs, batch_size=p["batch_size"], lr=p["lr"],
-                      patience=p["patience"], seed=args.seed, hparams=p["students"][args.kind], model=model,
-                      descriptor_noise=p["descriptor_noise"])
+        res = distill(datasets, kind=args.kind, epochs=epochs, batch_size=p.batch_size, lr=p.lr,
+                      patience=p.patience, seed=args.seed, hparams=p.students[args.kind], model=model,
+                      descriptor_noise=p.descriptor_noise)
         model, history, best_val, seconds = res.model, history + res.history, res.best_val, res.seconds
     if args.dagger:
         teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
         t0 = time.perf_counter()
-        rounds = args.dagger_rounds or p["dagger_rounds"]
-        envs, dagger_epochs = args.dagger_envs or p["collect_envs"], args.dagger_epochs or max(2, epochs // 4)
-        model, datasets = dagger(model, datasets, teachers, rounds, p["dagger_pairs"], envs, dagger_epochs,
-                                 p["batch_size"], p["lr"] * 0.5, args.seed, descriptor_noise=p["descriptor_noise"])
+        rounds = args.dagger_rounds or p.dagger_rounds
+        envs, dagger_epochs = args.dagger_envs or p.collect_envs, args.dagger_epochs or max(2, epochs // 4)
+        model, datasets = dagger(model, datasets, teachers, rounds, p.dagger_pairs, envs, dagger_epochs,
+                                 p.batch_size, p.lr * 0.5, args.seed, descriptor_noise=p.descriptor_noise)
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -174,26 +172,8 @@ def eval_student_main(args) -> int:
 
 
 def bar_plot(table: dict, students: list[str], path: Path) -> None:
-    """Grouped bars of normalized reward per robot (no plotting library needed)."""
-    from unilegs.training.plot import _text, _write_png
+    """Grouped bars of normalized reward per robot (Table III), the teacher's level as a dashed line."""
+    from unilegs.training.plot import grouped_bars
 
-    robots = list(table)
-    w, h, pad = 120 * len(robots) + 80, 360, 40
-    img = np.full((h, w, 3), 255, dtype=np.uint8)
-    colors = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40)]
-    base = h - pad
-    top = max(1.2, max((table[r][s] for r in robots for s in students if np.isfinite(table[r][s])), default=1.0))
-    for i, r in enumerate(robots):
-        x0 = pad + i * 120
-        for k, s in enumerate(students):
-            v = table[r][s]
-            if not np.isfinite(v):
-                continue
-            bh = int(max(v, 0) / top * (h - 2 * pad))
-            img[base - bh:base, x0 + 10 + 30 * k:x0 + 36 + 30 * k] = colors[k % len(colors)]
-        _text(img, x0 + 5, base + 8, r[:8], (0, 0, 0), 1)
-    one = base - int(1.0 / top * (h - 2 * pad))
-    img[one, pad:w - 10] = (120, 120, 120)
-    for k, s in enumerate(students):
-        _text(img, pad + 10, 8 + 12 * k, s[:24], colors[k % len(colors)], 1)
-    _write_png(path, img)
+    grouped_bars({r: {s: table[r][s] for s in students} for r in table}, path, "normalized reward",
+                 "Table III: student return / teacher return", reference=1.0)

@@ -33,14 +33,14 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from unilegs.contract import (
-    MAX_TARGET_STEP, ActionMapping, ObservationHistory, ObservationLayout, TargetLimits, initial_action,
+    ActionMapping, ObservationHistory, ObservationLayout, TargetLimits, initial_action,
     observation_frame, pd_torque, projected_gravity,
 )
 from unilegs.mjcf import build_model, home_qpos
 from unilegs.robot import RobotDescription
 from unilegs.training.commands import CommandSampler
 from unilegs.training.randomization import DomainRandomizer
-from unilegs.training.rewards import RewardFunction, RewardState
+from unilegs.training.rewards import RewardFunction, RewardState, reward_params
 from unilegs.training.terrain import Curriculum, build_terrain
 
 TOUCH_THRESHOLD_N = 1.0  # the sim HAL's contact threshold
@@ -86,8 +86,8 @@ class LocomotionEnv(VecEnv):
 
         # ---- model and batch ---------------------------------------------------------------------------------------
         self.terrain = build_terrain(cfg["terrain"], desc.leg_length, self.rng)
-        self.model = build_model(desc, self.terrain.field, knee_collision=bool(env_cfg.get("knee_collision", True)))
-        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=int(env_cfg.get("nthread", 0)))
+        self.model = build_model(desc, self.terrain.field, knee_collision=bool(env_cfg["knee_collision"]))
+        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=int(env_cfg["nthread"]))
         m = self.model
         self._qidx = _index(np.array([m.joint(n).qposadr[0] for n in desc.joint_names]))
         self._vidx = _index(np.array([m.joint(n).dofadr[0] for n in desc.joint_names]))
@@ -115,18 +115,13 @@ class LocomotionEnv(VecEnv):
         self.commands = CommandSampler(desc, cfg["commands"], self.num_envs, self.dt, self.rng)
         self.curriculum = Curriculum(self.terrain, cfg["terrain"], self.num_envs, self.rng)
         self.reward_fn = RewardFunction(cfg["rewards"])
-        rc = cfg["rewards"]
-        self._reward_params = dict(tracking_coef=float(rc.get("tracking_coef", 4.0)),
-                                   clearance_height=float(rc.get("clearance_height", 0.2)) * desc.leg_length,
-                                   air_time_threshold=float(rc.get("air_time_threshold", 0.25)),
-                                   max_swing_time=float(rc.get("max_swing_time", 0.5)),
-                                   power_distribution_exponent=float(rc.get("power_distribution_exponent", 2.0)))
+        self._reward_params = reward_params(cfg["rewards"], desc.leg_length)
         tc = cfg["termination"]
         self.min_up_z, self.min_height = float(tc["min_up_z"]), float(tc["min_height_frac"]) * desc.base_height
-        init = cfg["randomization"].get("init", {})
-        self.init_joint_noise = float(init.get("joint_pos", 0.0))
-        self.init_base_vel = float(init.get("base_vel", 0.0))
-        self.init_yaw = float(init.get("yaw", 0.0))
+        init = cfg["randomization"]["init"]
+        self.init_joint_noise = float(init["joint_pos"])
+        self.init_base_vel = float(init["base_vel"])
+        self.init_yaw = float(init["yaw"])
         k, sp = int(cfg["terrain"]["scan_size"]), float(cfg["terrain"]["scan_spacing"])
         g = (np.arange(k) - (k - 1) / 2) * sp
         self._scan = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)  # (k*k, 2) body-yaw-frame offsets
@@ -138,8 +133,7 @@ class LocomotionEnv(VecEnv):
         self.kp, self.kd, self.torque_limit = desc.kp, desc.kd, desc.torque_limit
         self.action = np.tile(self.init_action, (N, 1))       # a_{t-1} after a step: the frame's prev_action
         self.action_prev = self.action.copy()                 # a_{t-2}
-        self.max_target_step = float(env_cfg.get("max_target_step", MAX_TARGET_STEP))
-        self.limits = TargetLimits.from_robot(desc, max_step=self.max_target_step)
+        self.limits = TargetLimits.from_robot(desc)  # the runtime's defaults: the deployed limits, nothing to tune
         self.prev_targets = np.tile(self.mapping.to_targets(self.init_action), (N, 1))
         # raw sensor readings after each substep of the last policy step (slot 0: before it), for observation latency
         self._readings = np.zeros((self.decimation + 1, N, 7 + 2 * n))

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from tqdm import tqdm
 from tensordict import TensorDict
 
 from unilegs.robot import RobotDescription, load_robot
@@ -105,7 +106,8 @@ def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat"
     lin_err, yaw_err, track = np.zeros(n), np.zeros(n), np.zeros(n)
     obs = env.get_observations()["policy"].numpy()
     with torch.inference_mode():
-        for _ in range(env.max_episode_length):
+        for _ in tqdm(range(env.max_episode_length), desc=f"eval {desc.name} {terrain}", unit="step", leave=False,
+                      disable=None):  # None: a bar on a terminal only
             a = np.asarray(act_fn(obs), dtype=np.float32)
             out, r, done, extras = env.step(torch.from_numpy(a))
             st = env.last_state

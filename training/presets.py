@@ -3,18 +3,29 @@
 Why plain dicts: rsl-rl-lib 5.5.1 takes its runner/algorithm/model configuration as a dict that names classes
 (``class_name``), and a dict round-trips to TOML, so the exact configuration of a run is saved beside its
 checkpoints and can be loaded again for ``--resume`` or evaluation.
+
+The schema is ``base.toml`` itself: it holds every key with its default (defaults are written nowhere else) and its
+type. ``validate`` refuses a key that base.toml does not have, with the nearest valid name, and a value of another
+type. Tables whose keys name things elsewhere are checked against those: ``rewards.scales`` against the reward
+terms, ``terrain.proportions`` against the tile types, ``algorithm`` / ``actor`` / ``critic`` /
+``*.distribution_cfg`` against the keyword arguments of the rsl_rl classes they name.
 """
 
 from __future__ import annotations
 
 import copy
+import difflib
+import importlib
+import inspect
 import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
+import tomli_w
+
 CONFIG_PACKAGE = "unilegs.configs"
-PRESETS = ("cpu", "paper")
+TRAINING_PRESETS = ("cpu", "paper")
 
 
 def _read_toml(name_or_path: str | Path) -> dict:
@@ -23,7 +34,7 @@ def _read_toml(name_or_path: str | Path) -> dict:
         return tomllib.loads(path.read_text())
     res = resources.files(CONFIG_PACKAGE).joinpath("training", f"{name_or_path}.toml")
     if not res.is_file():
-        raise ValueError(f"unknown training preset {name_or_path!r}; presets: {', '.join(PRESETS)} "
+        raise ValueError(f"unknown training preset {name_or_path!r}; presets: {', '.join(TRAINING_PRESETS)} "
                          "(or pass the path of a .toml file)")
     return tomllib.loads(res.read_text())
 
@@ -39,22 +50,117 @@ def deep_merge(base: dict, over: dict) -> dict:
     return out
 
 
-def set_path(cfg: dict, dotted: str, value: Any) -> None:
-    """``set_path(cfg, "env.num_envs", 64)``: set a nested key, creating tables on the way."""
-    *tables, key = dotted.split(".")
-    node = cfg
-    for t in tables:
-        node = node.setdefault(t, {})
-    node[key] = value
-
-
 def load_config(preset: str | Path = "cpu", overrides: dict | None = None) -> dict:
-    """The resolved configuration of a preset: base.toml, then the preset file, then ``overrides`` (nested dict)."""
-    cfg = deep_merge(_read_toml("base"), _read_toml(preset))
+    """The resolved configuration of a preset: base.toml, then the preset file, then ``overrides`` (nested dict);
+    validated against base.toml (``validate``)."""
+    base = _read_toml("base")
+    preset_cfg = _read_toml(preset)
+    validate(preset_cfg, base, where=f"preset {preset}")
+    cfg = deep_merge(base, preset_cfg)
     cfg["preset"] = str(preset)
     if overrides:
+        validate(overrides, base, where="overrides")
         cfg = deep_merge(cfg, overrides)
     return cfg
+
+
+class ConfigError(ValueError):
+    """A training config key that does not exist, or a value of the wrong type; the message names the key."""
+
+
+RUN_KEYS = {"preset": str, "robot": str, "seed": int, "run_name": str}  # written by unilegs-train into config.toml
+
+
+ANY_KEY = frozenset({"*"})  # a class that takes **kwargs: any key may be meant for it
+
+
+def _open_keys(path: str, node: dict) -> frozenset[str] | set[str]:
+    """The valid keys of a table beyond those base.toml lists (empty for an ordinary table)."""
+    if path == "rewards.scales":
+        from unilegs.training.rewards import TERMS
+
+        return set(TERMS)
+    if path == "commands":  # ranges default to the robot description's, so base.toml only names them in comments
+        return {"vx", "vy", "wz"}
+    if path == "terrain.proportions":
+        from unilegs.training.terrain import TILE_TYPES
+
+        return set(TILE_TYPES)
+    if path in ("algorithm", "actor", "critic") or path.endswith("distribution_cfg"):
+        return _class_kwargs(node.get("class_name"), path)
+    return set()
+
+
+def _class_kwargs(class_name: str | None, path: str) -> frozenset[str] | set[str]:
+    """The keyword arguments of an rsl_rl class named as rsl_rl's ``resolve_class`` does (``ANY_KEY``: **kwargs)."""
+    defaults = {"algorithm": "PPO", "actor": "MLPModel", "critic": "MLPModel"}
+    name = class_name or defaults.get(path, "GaussianDistribution")
+    if ":" in name:
+        mod, _, attr = name.partition(":")
+    else:
+        kind = "algorithms" if path == "algorithm" else "modules" if "distribution" in path else "models"
+        mod, attr = f"rsl_rl.{kind}", name
+    try:
+        cls = getattr(importlib.import_module(mod), attr)
+    except (ImportError, AttributeError) as e:
+        raise ConfigError(f"{path}.class_name = {name!r}: no such class ({e})") from e
+    keys: set[str] = {"class_name"}
+    for klass in inspect.getmro(cls):
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters.values()
+        keys |= {p.name for p in params if p.kind is p.KEYWORD_ONLY or p.kind is p.POSITIONAL_OR_KEYWORD}
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            return keys
+    return ANY_KEY
+
+
+def _same_type(value: Any, default: Any) -> bool:
+    if isinstance(default, bool) or isinstance(value, bool):
+        return isinstance(value, bool) and isinstance(default, bool)
+    if isinstance(default, int | float):
+        return isinstance(value, int | float)
+    if isinstance(default, list):
+        return isinstance(value, list)
+    return isinstance(value, type(default))
+
+
+def validate(cfg: dict, schema: dict, where: str = "config", path: str = "") -> None:
+    """Refuse keys that ``schema`` (base.toml) does not have and values whose type differs from the default's."""
+    open_keys = _open_keys(path, cfg)
+    for key, value in cfg.items():
+        full = f"{path}.{key}" if path else key
+        if not path and key in RUN_KEYS:
+            if not isinstance(value, RUN_KEYS[key]):
+                raise ConfigError(f"{where}: {full} must be a {RUN_KEYS[key].__name__}, got {value!r}")
+            continue
+        known = set(schema) | open_keys
+        if key not in known and open_keys is not ANY_KEY:
+            near = difflib.get_close_matches(key, sorted(known), n=1)
+            hint = f"; did you mean {near[0]!r}?" if near else f"; valid keys: {', '.join(sorted(known))}"
+            raise ConfigError(f"{where}: unknown config key {full!r}{hint}")
+        default = schema.get(key)
+        if isinstance(default, dict) or isinstance(value, dict):
+            if not (isinstance(value, dict) and isinstance(default, dict | type(None))):
+                raise ConfigError(f"{where}: {full} must be a table, got {value!r}")
+            validate(value, default or {}, where, full)
+        elif default is not None and not _same_type(value, default):
+            raise ConfigError(f"{where}: {full} = {value!r} has the wrong type (base.toml: {default!r})")
+
+
+def env_config_of(run_cfg: dict) -> dict:
+    """The env config to roll a trained policy out in: its run's own config when it fits today's schema, else (a run
+    of an older schema: keys renamed since) the current config of its preset, with a note on stderr."""
+    current = load_config(run_cfg.get("preset", "cpu") if run_cfg.get("preset") in TRAINING_PRESETS else "cpu")
+    try:
+        validate(run_cfg, current, where="run config")
+    except ConfigError as e:
+        import sys
+
+        print(f"note: {e}; rolling out in the current {current['preset']} preset's env instead", file=sys.stderr)
+        return current
+    return run_cfg
 
 
 def runner_config(cfg: dict) -> dict:
@@ -63,8 +169,8 @@ def runner_config(cfg: dict) -> dict:
     return {
         "num_steps_per_env": int(r["num_steps_per_env"]),
         "save_interval": int(r["save_interval"]),
-        "check_for_nan": bool(r.get("check_for_nan", True)),
-        "logger": r.get("logger", "tensorboard"),
+        "check_for_nan": bool(r["check_for_nan"]),
+        "logger": r["logger"],
         "obs_groups": copy.deepcopy(r["obs_groups"]),
         "run_name": cfg.get("run_name", ""),
         "algorithm": copy.deepcopy(cfg["algorithm"]),
@@ -73,37 +179,21 @@ def runner_config(cfg: dict) -> dict:
     }
 
 
-# ---- TOML writing (tomllib only reads) ------------------------------------------------------------------------------
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int | float):
-        return repr(v) if not isinstance(v, float) or v == v else "nan"
-    if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    if v is None:
-        return '""'
-    raise TypeError(f"cannot write {type(v).__name__} to TOML")
-
-
 def to_toml(cfg: dict) -> str:
-    """Serialise a config dict (tables, scalars, lists) to TOML text that ``tomllib`` reads back identically."""
-    lines: list[str] = []
+    """A config dict as TOML text (tomli-w); ``tomllib`` reads it back identically. TOML has no null: a ``None``
+    is refused with the key that holds it (a config never needs one: leave the key out instead)."""
+    def check(node: Any, path: str) -> None:
+        if node is None:
+            raise TypeError(f"config key {path} is None; TOML has no null")
+        if isinstance(node, dict):
+            for k, v in node.items():
+                check(v, f"{path}.{k}" if path else k)
+        elif isinstance(node, list | tuple):
+            for i, v in enumerate(node):
+                check(v, f"{path}[{i}]")
 
-    def table(node: dict, prefix: str) -> None:
-        scalars = {k: v for k, v in node.items() if not isinstance(v, dict)}
-        tables = {k: v for k, v in node.items() if isinstance(v, dict)}
-        if prefix and (scalars or not tables):
-            lines.append(f"\n[{prefix}]")
-        for k, v in scalars.items():
-            lines.append(f"{k} = {_toml_value(v)}")
-        for k, v in tables.items():
-            table(v, f"{prefix}.{k}" if prefix else k)
-
-    table(cfg, "")
-    return "\n".join(lines).lstrip("\n") + "\n"
+    check(cfg, "")
+    return tomli_w.dumps(cfg)
 
 
 def save_config(cfg: dict, path: str | Path) -> None:

@@ -41,7 +41,7 @@ class DomainRandomizer:
         self.dofs = np.arange(6, 6 + n) if dofs is None else dofs  # the leg joints' dof addresses
         self.physics_dt = 1.0 / desc.physics_hz
         self.decimation = desc.control_decimation
-        self.resample_on_reset = bool(cfg.get("resample_on_reset", True))
+        self.resample_on_reset = bool(cfg["resample_on_reset"])
         # per-env values (nominal when an item is off)
         self.friction = np.full(nsim, float(model.geom_friction[self.floor, 0]))
         self.mass_scale = np.ones(nsim)

@@ -51,11 +51,12 @@ class RewardState:
     action: np.ndarray            # (N, n) a_t (clipped)
     action_prev: np.ndarray       # (N, n) a_{t-1}
     action_prev2: np.ndarray      # (N, n) a_{t-2}
-    tracking_coef: float = 4.0
-    clearance_height: float = 0.08
-    air_time_threshold: float = 0.25
-    max_swing_time: float = 0.5
-    power_distribution_exponent: float = 2.0
+    # the reward parameters ([rewards] in base.toml; ``reward_params``)
+    tracking_coef: float
+    clearance_height: float       # m (the config's value x the robot's leg length)
+    air_time_threshold: float
+    max_swing_time: float
+    power_distribution_exponent: float
 
 
 # ---- the paper's Table II --------------------------------------------------------------------------------------------
@@ -144,6 +145,14 @@ PAPER_TERMS = ("lin_vel_tracking", "ang_vel_tracking", "lin_vel_z", "ang_vel_xy"
                "joint_power", "body_height", "foot_clearance", "action_rate", "smoothness", "power_distribution")
 
 
+def reward_params(cfg: dict, leg_length: float) -> dict[str, float]:
+    """The RewardState parameters of a [rewards] config table (defaults: base.toml only)."""
+    return {"tracking_coef": float(cfg["tracking_coef"]),
+            "clearance_height": float(cfg["clearance_height"]) * leg_length,
+            "air_time_threshold": float(cfg["air_time_threshold"]), "max_swing_time": float(cfg["max_swing_time"]),
+            "power_distribution_exponent": float(cfg["power_distribution_exponent"])}
+
+
 class RewardFunction:
     """The weighted sum of the configured terms; keeps the last step's per-term values for logging."""
 
@@ -154,7 +163,7 @@ class RewardFunction:
             raise ValueError(f"unknown reward terms {unknown}; terms: {', '.join(TERMS)}")
         self.scales = {k: float(v) for k, v in scales.items() if float(v) != 0.0}
         self.names = list(self.scales)
-        self.only_positive = bool(cfg.get("only_positive", True))
+        self.only_positive = bool(cfg["only_positive"])
 
     def __call__(self, s: RewardState) -> tuple[np.ndarray, np.ndarray]:
         """(total (N,), weighted terms (len(names), N)); both already multiplied by dt."""

@@ -171,11 +171,11 @@ class Curriculum:
 
     def __init__(self, grid: TerrainGrid, cfg: dict, num_envs: int, rng: np.random.Generator) -> None:
         self.grid, self.rng = grid, rng
-        self.enabled = bool(cfg.get("curriculum", True)) and grid.field is not None
-        top = min(int(cfg.get("max_init_level", 0)), grid.num_levels - 1)
+        self.enabled = bool(cfg["curriculum"]) and grid.field is not None
+        top = min(int(cfg["max_init_level"]), grid.num_levels - 1)
         self.levels = rng.integers(0, top + 1, size=num_envs) if grid.field is not None else np.zeros(num_envs, int)
         self.cols = np.arange(num_envs) % grid.num_cols
-        self.jitter = float(cfg.get("spawn_jitter", 0.0))
+        self.jitter = float(cfg["spawn_jitter"])
 
     def update(self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray,
                fell: np.ndarray | None = None) -> None:

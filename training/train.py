@@ -24,7 +24,7 @@ from rsl_rl.utils.logger import Logger
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.env import LocomotionEnv
 from unilegs.training.models import init_action_mean
-from unilegs.training.presets import load_config, read_config, runner_config, save_config
+from unilegs.training.presets import load_config, read_config, runner_config, save_config, validate
 from unilegs.training.stance import standing_action
 
 
@@ -64,7 +64,7 @@ class ProgressLogger(Logger):
 
 
 def set_threads(cfg: dict) -> None:
-    n = int(cfg["env"].get("torch_threads", 0)) or os.cpu_count() or 1
+    n = int(cfg["env"]["torch_threads"]) or os.cpu_count() or 1
     torch.set_num_threads(n)
 
 
@@ -75,7 +75,7 @@ def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: in
     torch.manual_seed(seed)
     env = LocomotionEnv(desc, cfg, num_envs=num_envs, seed=seed)
     rcfg = runner_config(cfg)
-    ref = cfg["runner"].get("entropy_reference_joints")
+    ref = cfg["runner"]["entropy_reference_joints"]
     if ref:  # the Gaussian's entropy sums over actions: keep the bonus per action, not per robot, constant
         rcfg["algorithm"]["entropy_coef"] *= float(ref) / desc.num_joints
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints both networks; the config file has them
@@ -85,12 +85,12 @@ def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: in
                                    is_distributed=False, gpu_world_size=1, gpu_global_rank=0, device="cpu")
     runner.logger.git_status_repos = []  # rsl_rl would diff its own site-packages install; nothing to record there
     del old
-    if cfg["runner"].get("fused_adam", True) and rcfg["algorithm"].get("optimizer", "adam") == "adam":
+    if cfg["runner"]["fused_adam"] and rcfg["algorithm"].get("optimizer", "adam") == "adam":
         # torch's CPU Adam defaults to a per-tensor Python loop; the fused kernel does the same update in one call
         alg = runner.alg
         params = itertools.chain(alg.actor.parameters(), alg.critic.parameters())
         alg.optimizer = torch.optim.Adam(params, lr=alg.learning_rate, fused=True)
-    if cfg["runner"].get("stand_init", True):
+    if cfg["runner"]["stand_init"]:
         init_action_mean(runner.alg.actor, standing_action(desc))
     return env, runner
 
@@ -110,6 +110,7 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
         if not (run_dir / "config.toml").is_file():
             raise FileNotFoundError(f"--resume: no config.toml in {run_dir}")
         cfg = read_config(run_dir / "config.toml")
+        validate(cfg, load_config("cpu"), where=str(run_dir / "config.toml"))  # a run of an older schema: say so
         seed = int(cfg.get("seed", seed)) + 1  # a resumed run must not replay the same random stream
     else:
         old = latest_checkpoint(run_dir)

@@ -12,7 +12,7 @@ from unilegs.contract import initial_action
 from unilegs.export.cli import export_student
 from unilegs.robot import load_robot
 from unilegs.runtime.policy import OnnxPolicy
-from unilegs.training.distill import PRESETS, RobotData, distill, rollout_pairs, save_student, student_act_fn
+from unilegs.training.distill import DISTILL_PRESETS, RobotData, distill, rollout_pairs, save_student, student_act_fn
 from unilegs.training.evaluate import eval_config
 from unilegs.training.students import CheckpointError, load_student
 
@@ -29,12 +29,12 @@ def hold_teacher(desc):
 
 @pytest.fixture(scope="module")
 def tiny_data():
-    p = PRESETS["tiny"]
+    p = DISTILL_PRESETS["tiny"]
     out = []
     for robot in ("a1", "hexapod"):
         desc = load_robot(robot)
         teacher = hold_teacher(desc)
-        out.append(rollout_pairs(desc, teacher, teacher, p["pairs"], p["collect_envs"], seed=0,
+        out.append(rollout_pairs(desc, teacher, teacher, p.pairs, p.collect_envs, seed=0,
                                  cfg=eval_config("flat")))
     return out
 
@@ -226,7 +226,7 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
                        "--dagger", "--dagger-rounds", "2", "--dagger-epochs", "3", "--dagger-envs", "4",
                        "--teachers", str(teachers), "--out", str(dag)]) == 0
     log = capsys.readouterr().out
-    per_round = PRESETS["tiny"]["dagger_pairs"] * len(tiny_data)
+    per_round = DISTILL_PRESETS["tiny"].dagger_pairs * len(tiny_data)
     start = sum(len(d.obs) for d in tiny_data)
     assert f"dagger round 1: {start + per_round} pairs" in log
     assert f"dagger round 2: {start + 2 * per_round} pairs" in log

@@ -24,3 +24,20 @@ def test_episodes_differ_and_the_seed_reproduces_them():
     assert r[0] != r[1]  # two episodes of one command start from different states
     assert [c["return"] for c in again["per_command"]] == r  # same seed, same states, same numbers
     assert [c["return"] for c in other["per_command"]] != r
+
+
+def test_terrain_evaluation_is_seeded_and_harder_than_flat():
+    """Per-terrain evaluation at a fixed difficulty: reproducible by seed; a standing robot on medium stairs and on
+    flat ground scores differently (the terrain is really there)."""
+    desc = load_robot("go2")
+    a0 = initial_action(desc).astype(np.float32)
+
+    def hold(obs):
+        return np.tile(a0, (len(obs), 1))
+
+    cmds = ((0.0, 0.0, 0.0),)
+    first = evaluate_policy(desc, hold, terrain="stairs_down", difficulty="hard", episodes=2, commands=cmds, seed=1)
+    again = evaluate_policy(desc, hold, terrain="stairs_down", difficulty="hard", episodes=2, commands=cmds, seed=1)
+    flat = evaluate_policy(desc, hold, terrain="flat", episodes=2, commands=cmds, seed=1)
+    assert first["return"] == again["return"] and first["fall_rate"] == again["fall_rate"]
+    assert first["return"] != flat["return"]

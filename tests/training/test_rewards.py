@@ -35,6 +35,7 @@ def state(**over) -> R.RewardState:
         action_prev=np.array([[0.2, 0.0]]),
         action_prev2=np.array([[0.0, 0.1]]),
         tracking_coef=4.0, clearance_height=0.08, air_time_threshold=0.25, max_swing_time=0.5,
+        power_distribution_exponent=2.0,
     )
     s.update(over)
     return R.RewardState(**s)

@@ -81,3 +81,50 @@ def test_curriculum_rule():
 def test_flat_is_a_plane():
     grid = build_terrain(tcfg(kind="flat"), 0.4, np.random.default_rng(0))
     assert grid.field is None and np.all(grid.height_at(np.ones(3), np.zeros(3)) == 0)
+
+
+def test_curriculum_moves_down_after_a_fall_even_when_far():
+    grid = build_terrain(tcfg(), 0.4, np.random.default_rng(0))
+    cur = Curriculum(grid, tcfg(max_init_level=0), 3, np.random.default_rng(0))
+    cur.levels[:] = [1, 1, 1]
+    cur.update(np.arange(3), walked=np.array([2.5, 2.5, 1.5]), commanded=np.array([1.0, 1.0, 2.0]),
+               fell=np.array([False, True, True]))
+    assert list(cur.levels) == [2, 0, 0]
+
+
+def test_env_curriculum_levels_go_up_and_down():
+    """Through the env: a reset after walking far moves an env up, a fall moves it down (and the level is logged)."""
+    import torch
+
+    from unilegs.training.env import LocomotionEnv
+
+    desc = load_robot("go2")
+    cfg = load_config("cpu", {"env": {"num_envs": 2, "nthread": 1}})
+    cfg["terrain"].update({"tile_size": 4.0, "num_levels": 5, "num_cols": 7, "border": 1.0, "max_init_level": 0})
+    env = LocomotionEnv(desc, cfg, seed=0)
+    env.curriculum.levels[:] = 2
+    env.spawn[0, :2] = env.qpos[0, :2] - 3.0     # env 0 "walked" 4.2 m from its spawn point
+    qpos = env.qpos.copy()
+    qpos[1, 3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]  # env 1 rolled 90 deg: a fall
+    env.set_state([1], qpos[1:2], np.zeros((1, env.model.nv)))
+    env.episode_length_buf[0] = env.max_episode_length - 1     # env 0 times out on this step
+    _, _, done, ex = env.step(torch.zeros(2, desc.num_joints))
+    assert done.tolist() == [1.0, 1.0]
+    assert list(env.curriculum.levels) == [3, 1]
+    assert float(ex["log"]["terrain/level"]) == 2.0  # logged before the resets of this step
+
+
+def test_fixed_difficulty_tiles_match_the_stated_sizes():
+    from unilegs.training.terrain import DIFFICULTY, fixed_difficulty
+
+    leg = 0.426
+    cfg = fixed_difficulty(tcfg(kind="stairs_up"), "medium", leg)
+    grid = build_terrain(cfg, leg, np.random.default_rng(0))
+    assert set(grid.col_types) == {"stairs_up"}
+    steps = np.unique(np.round(np.diff(np.unique(np.round(grid.field.heights, 6))), 6))
+    np.testing.assert_allclose(steps, [DIFFICULTY["medium"]["step_height_leg"] * leg], atol=1e-6)
+    gaps = fixed_difficulty(tcfg(kind="gaps"), "medium", leg)
+    tile = make_tile("gaps", 0.7, 80, gaps, leg, np.random.default_rng(0))
+    ditch_cols = np.flatnonzero(tile[40] < 0)  # one row through the centre: the ditch on each side
+    width = (ditch_cols[ditch_cols > 40].size) * gaps["tile_size"] / 80
+    assert abs(width - 0.30) <= gaps["tile_size"] / 80 + 1e-9
