@@ -25,7 +25,9 @@ import numpy as np
 
 from unilegs.contract import ContractError
 from unilegs.robot import DescriptionError, load_robot
-from unilegs.training.students import CheckpointError, load_student, unsafe_pickle_reason
+from unilegs.training.students import (
+    CheckpointError, is_unsafe_pickle, load_error_line, load_student, unsafe_pickle_reason,
+)
 
 
 RECORD_ENVS = 4
@@ -90,8 +92,10 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
     path = Path(checkpoint)
     try:  # a missing file raises FileNotFoundError from load_teacher_actor, reported by main()
         desc, actor, cfg = load_teacher_actor(path)
-    except pickle.UnpicklingError as e:  # torch.load(weights_only=True) refused an object
-        raise CheckpointError(f"{path}: refused: {unsafe_pickle_reason(e)}") from None
+    except pickle.UnpicklingError as e:  # torch.load(weights_only=True) refused an object, or not a pickle at all
+        why = (f"refused: {unsafe_pickle_reason(e)}" if is_unsafe_pickle(e)
+               else f"not a torch checkpoint ({load_error_line(e)})")
+        raise CheckpointError(f"{path}: {why}") from None
     except (KeyError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"{path}: not a teacher checkpoint with a config.toml beside it ({e})") from e
     out = Path(output) if output else path.with_name(f"teacher_{desc.name}.onnx")

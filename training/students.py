@@ -192,6 +192,21 @@ class CheckpointError(ValueError):
     """The checkpoint is missing, unreadable, or not a student checkpoint."""
 
 
+def is_unsafe_pickle(e: Exception) -> bool:
+    """``torch.load(weights_only=True)`` refused a global (an object that could run code), rather than bytes that are
+    no checkpoint at all ("Unsupported operand")."""
+    return isinstance(e, pickle.UnpicklingError) and "GLOBAL" in str(e)
+
+
+def load_error_line(e: Exception) -> str:
+    """torch's load errors in one line (its weights_only text is a paragraph; the cause follows 'error:')."""
+    text = str(e)
+    if "WeightsUnpickler error:" in text:
+        text = text.split("WeightsUnpickler error:", 1)[1]
+    line = next((ln.strip() for ln in text.splitlines() if ln.strip()), "")
+    return f"{type(e).__name__}: {line}"
+
+
 def unsafe_pickle_reason(e: Exception) -> str:
     """One line for a checkpoint that ``torch.load(weights_only=True)`` refused (torch's own text is a paragraph that
     suggests loading it unsafely)."""
@@ -208,10 +223,10 @@ def load_student(path: str | Path) -> tuple[nn.Module, dict]:
     try:
         # weights_only: a checkpoint is data (tensors, dicts, strings); a crafted pickle must not run code on load
         ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as e:  # weights_only refused an object: never retry without it
-        raise CheckpointError(f"{path}: refused: {unsafe_pickle_reason(e)}") from None
     except Exception as e:  # torch raises several types for truncated or foreign files
-        raise CheckpointError(f"{path}: not a readable torch checkpoint ({type(e).__name__}: {e})") from e
+        if is_unsafe_pickle(e):  # weights_only refused an object: never retry without it
+            raise CheckpointError(f"{path}: refused: {unsafe_pickle_reason(e)}") from None
+        raise CheckpointError(f"{path}: not a readable torch checkpoint ({load_error_line(e)})") from e
     if not isinstance(ckpt, dict) or ckpt.get("format") != STUDENT_FORMAT:
         hint = ""
         if isinstance(ckpt, dict) and ("actor_state_dict" in ckpt or "model_state_dict" in ckpt):

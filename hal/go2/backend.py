@@ -216,14 +216,6 @@ class Go2Hal(HardwareInterface):
         except ConnectionError as e:
             raise HalError(f"{e}. {self._no_state_message(opened=False)}") from e
 
-    def state_age(self, now: float | None = None) -> float:
-        """Estimated age of the newest state: local time now minus when the robot sampled it (its tick mapped to the
-        local clock through the least-delayed frame seen). A steady delay from the very first frame is invisible
-        (it is taken for the clock offset); one that starts later, or any gap, is not."""
-        now = time.monotonic() if now is None else now
-        with self._state_lock:
-            return now - self._sample_t
-
     def read(self) -> RobotState | None:
         with self._state_lock:
             st, t, seq = self._state, self._state_t, self._seq
@@ -256,9 +248,7 @@ class Go2Hal(HardwareInterface):
         start = time.monotonic()
         time.sleep(self.owner_check_s)
         with self._state_lock:
-            foreign_t, state_t = self._foreign_t, self._state_t
-        with self._state_lock:
-            others = sorted(self._controllers)
+            foreign_t, state_t, others = self._foreign_t, self._state_t, sorted(self._controllers)
         if others:
             raise HalError(
                 f"another unilegs controller is connected to this robot (zenoh liveliness "

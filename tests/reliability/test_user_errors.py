@@ -327,3 +327,15 @@ def test_bad_zenoh_config_is_refused(content, tmp_path, capsys):
     assert emulate_cli.main(["go2", "--zenoh-config", str(path), "--duration", "1"]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.strip().startswith("unilegs-emulate: --zenoh-config"), err
+
+
+@pytest.mark.parametrize("teacher", [False, True], ids=["student", "teacher"])
+def test_junk_checkpoint_is_one_line(teacher, tmp_path, capsys):
+    from unilegs.export import cli as export_cli
+
+    ckpt = tmp_path / "model_1.pt"
+    ckpt.write_bytes(b"not a checkpoint")
+    (tmp_path / "config.toml").write_text('robot = "go2"\n')
+    assert export_cli.main([str(ckpt)] + (["--teacher"] if teacher else [])) == 2
+    line = one_line_error(capsys, "unilegs-export: ")
+    assert "refused" not in line and "checkpoint" in line, line
