@@ -22,12 +22,11 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from unilegs.binding import IMU_SENSORS, RobotBinding
 from unilegs.contract import pd_torque
 from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.mjcf import HeightField, build_model, home_qpos, load_menagerie_model
 from unilegs.robot import RobotDescription
-
-TOUCH_THRESHOLD_N = 1.0
 
 
 class SimRobot:
@@ -44,23 +43,16 @@ class SimRobot:
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.joint_names = joint_names
-        self.qadr = np.array([m.joint(n).qposadr[0] for n in joint_names])
-        self.vadr = np.array([m.joint(n).dofadr[0] for n in joint_names])
-        self.act = np.array([m.actuator(n).id for n in desc.joint_names])
+        self.binding = RobotBinding.of(m, desc, joint_names)
+        self.qadr, self.vadr, self.act = self.binding.qpos, self.binding.dof, self.binding.actuator
         self.torque_limit = desc.torque_limit
-        self._sensor = {name: self._sensor_slice(name) for name in ("imu_quat", "imu_gyro", "imu_acc")}
-        touch = [f"{leg.name}_foot_touch" for leg in desc.legs]
-        self._touch = [self._sensor_slice(t) for t in touch] if all(self._has_sensor(t) for t in touch) else None
+        self._sensor = self.binding.sensors
+        missing = [s for s in IMU_SENSORS if s not in self._sensor]
+        if missing:
+            raise HalError(f"the {model} model of {desc.name} has no {', '.join(missing)} sensor(s)")
         self.command = JointCommand.damping(desc.num_joints, 0.0)  # motors off: zero gains
         self.tau = np.zeros(desc.num_joints)
         self.reset()
-
-    def _has_sensor(self, name: str) -> bool:
-        return mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name) >= 0
-
-    def _sensor_slice(self, name: str) -> slice:
-        s = self.model.sensor(name)
-        return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
 
     def reset(self, qpos: np.ndarray | None = None) -> None:
         mujoco.mj_resetData(self.model, self.data)
@@ -85,9 +77,7 @@ class SimRobot:
 
     def state(self, seq: int = 0, timestamp: float | None = None) -> RobotState:
         d = self.data
-        contact = None
-        if self._touch is not None:
-            contact = np.array([d.sensordata[s][0] > TOUCH_THRESHOLD_N for s in self._touch])
+        contact = self.binding.contact(d.sensordata)
         return RobotState(
             timestamp=self.time if timestamp is None else timestamp,
             q=d.qpos[self.qadr].copy(), dq=d.qvel[self.vadr].copy(), tau_est=self.tau.copy(),

@@ -32,6 +32,7 @@ import torch
 from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
+from unilegs.binding import RobotBinding, as_index
 from unilegs.contract import (
     ActionMapping, ObservationHistory, ObservationLayout, TargetLimits, initial_action,
     observation_frame, pd_torque, projected_gravity,
@@ -43,7 +44,6 @@ from unilegs.training.randomization import DomainRandomizer
 from unilegs.training.rewards import RewardFunction, RewardState, reward_params
 from unilegs.training.terrain import Curriculum, build_terrain
 
-TOUCH_THRESHOLD_N = 1.0  # the sim HAL's contact threshold
 LIN_VEL_SCALE = 2.0      # critic: body linear velocity scale (legged_gym's)
 
 
@@ -51,13 +51,6 @@ def quat_rotate_inverse(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
     """R(quat)^T v for (N, 4) quaternions (w, x, y, z) and (N, 3) vectors: world -> body frame."""
     w, u = quat[:, :1], quat[:, 1:]
     return v * (2.0 * w * w - 1.0) - 2.0 * w * np.cross(u, v) + 2.0 * u * np.sum(u * v, axis=1, keepdims=True)
-
-
-def _index(addrs: np.ndarray) -> slice | np.ndarray:
-    """A slice when the addresses are consecutive (a view, no copy), else the index array."""
-    if np.all(np.diff(addrs) == 1):
-        return slice(int(addrs[0]), int(addrs[-1]) + 1)
-    return addrs
 
 
 class LocomotionEnv(VecEnv):
@@ -89,13 +82,10 @@ class LocomotionEnv(VecEnv):
         self.model = build_model(desc, self.terrain.field, knee_collision=bool(env_cfg["knee_collision"]))
         self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=int(env_cfg["nthread"]))
         m = self.model
-        self._qidx = _index(np.array([m.joint(n).qposadr[0] for n in desc.joint_names]))
-        self._vidx = _index(np.array([m.joint(n).dofadr[0] for n in desc.joint_names]))
-        self._aidx = _index(np.array([m.actuator(n).id for n in desc.joint_names]))
-        self._quat_s, self._gyro_s = self._sensor("imu_quat"), self._sensor("imu_gyro")
-        touch = [self.model.sensor(f"{leg.name}_foot_touch").adr[0] for leg in desc.legs]
-        self._touch = np.array(touch)
-        self._feet = np.array([m.site(f).id for f in desc.foot_names])
+        self.binding = b = RobotBinding.of(m, desc)
+        self._qidx, self._vidx, self._aidx = as_index(b.qpos), as_index(b.dof), as_index(b.actuator)
+        self._quat_s, self._gyro_s = b.sensors["imu_quat"], b.sensors["imu_gyro"]
+        self._feet = b.feet
         self.foot_radius = np.array([leg.foot_radius for leg in desc.legs])
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self.ctrl, self.sensordata = self.batch.bind("ctrl"), self.batch.bind("sensordata")
@@ -262,10 +252,6 @@ class LocomotionEnv(VecEnv):
         return {k: int(v.shape[1]) for k, v in self._obs.items()}
 
     # ---- internals --------------------------------------------------------------------------------------------------
-    def _sensor(self, name: str) -> slice:
-        s = self.model.sensor(name)
-        return slice(int(s.adr[0]), int(s.adr[0] + s.dim[0]))
-
     def _state(self, ids: np.ndarray | slice = slice(None)) -> dict:
         """Privileged state of envs: trunk velocities (body frame), gravity, joints, feet, heights above ground."""
         qpos, qvel = self.qpos[ids], self.qvel[ids]
@@ -286,7 +272,7 @@ class LocomotionEnv(VecEnv):
             "q": qpos[:, self._qidx], "dq": qvel[:, self._vidx],
             "foot_pos": foot_pos,
             "foot_height": foot_pos[..., 2] - self.foot_radius - foot_ground,
-            "contact": self.sensordata[ids][:, self._touch] > TOUCH_THRESHOLD_N,
+            "contact": self.binding.contact(self.sensordata[ids]),
             "base_height": base[:, 2] - ground_base,
         }
 

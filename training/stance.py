@@ -17,6 +17,7 @@ import mujoco
 import numpy as np
 
 from unilegs.contract import ActionMapping, pd_torque
+from unilegs.binding import RobotBinding
 from unilegs.mjcf import build_model, home_qpos
 from unilegs.robot import RobotDescription
 
@@ -28,9 +29,8 @@ def _settle(desc: RobotDescription, target: np.ndarray, kp: float, kd: float, se
     data = mujoco.MjData(model)
     data.qpos[:] = home_qpos(desc, model)
     mujoco.mj_forward(model, data)
-    qadr = np.array([model.joint(n).qposadr[0] for n in desc.joint_names])
-    vadr = np.array([model.joint(n).dofadr[0] for n in desc.joint_names])
-    act = np.array([model.actuator(n).id for n in desc.joint_names])
+    b = RobotBinding.of(model, desc)
+    qadr, vadr, act = b.qpos, b.dof, b.actuator
     steps = int(seconds / model.opt.timestep)
     qs, taus = [], []
     for i in range(steps):

@@ -230,7 +230,7 @@ class Go2Emulator:
                       np.arcsin(np.clip(2 * (w * y - z * x), -1, 1)),
                       np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
         if s.foot_contact is not None:
-            forces = [d.sensordata[self.robot._touch[i]][0] for i in range(len(self.desc.legs))]
+            forces = d.sensordata[self.robot.binding.touch]
             by_leg = dict(zip((leg.name for leg in self.desc.legs), forces, strict=True))
             msg.foot_force[:] = [int(min(by_leg.get(leg, 0.0), 32767)) for leg in GO2_LEGS]
         msg.remote = self.remote.at(now - self.t0)
