@@ -16,16 +16,13 @@ def number(name: str, value: object, lo: float | None = None, hi: float | None =
            unit: str = "", integer: bool = False) -> float:
     """``value`` as a float if it is a finite number in [lo, hi] (``(lo, hi]`` with ``lo_open``), else ``ValueError``
     with one line: ``--rate must be a finite number in (0, 1000] Hz, got nan``."""
-    ok = not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
-    if ok and integer:
-        ok = float(value).is_integer()
-    if ok:
-        v = float(value)
-        ok = (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
+    v = float(value) if isinstance(value, int | float) and not isinstance(value, bool) else math.nan
+    ok = math.isfinite(v) and (not integer or v.is_integer())
+    ok = ok and (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
     if not ok:
         raise ValueError(f"{name} must be a finite {'integer' if integer else 'number'}"
                          f"{_describe(lo, hi, lo_open)}{' ' + unit if unit else ''}, got {value!r}")
-    return float(value)
+    return v
 
 
 def _describe(lo: float | None, hi: float | None, lo_open: bool) -> str:

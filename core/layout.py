@@ -64,6 +64,14 @@ ORDERS = ("oldest_first", "newest_first")
 MAPPINGS = ("default_scale", "center_range")
 
 
+def _reorder(layout: PolicyLayout) -> np.ndarray | None:
+    """The robot joint of each policy joint, or None where the two orders agree (no reindexing needed)."""
+    idx = layout.robot_index
+    if idx is None:
+        raise LayoutError("the layout is not bound to a robot yet (PolicyLayout.bind)")
+    return None if np.array_equal(idx, np.arange(len(idx))) else idx
+
+
 class LayoutError(ContractError):
     """A layout file is malformed or does not fit the robot or the policy file."""
 
@@ -95,7 +103,7 @@ class PolicyLayout:
     input_name: str = "obs"
     output_name: str = "actions"
     sources: tuple[str, ...] = ()
-    robot_index: np.ndarray = field(default=None, compare=False)
+    robot_index: np.ndarray | None = field(default=None, compare=False)
     """Robot joint index of each policy joint (set by ``bind``)."""
 
     @property
@@ -108,7 +116,7 @@ class PolicyLayout:
 
     @property
     def needs(self) -> set[str]:
-        return {TERMS[name].needs for name, _ in self.terms if TERMS[name].needs}
+        return {need for name, _ in self.terms if (need := TERMS[name].needs)}
 
     def to_json(self) -> str:
         """Full precision, every field: what ``unilegs.layout`` holds in an exported file."""
@@ -376,8 +384,7 @@ class LayoutObservation:
 
     def __init__(self, layout: PolicyLayout) -> None:
         self.layout = layout
-        idx = layout.robot_index
-        self.index = None if np.array_equal(idx, np.arange(len(idx))) else idx
+        self.index = _reorder(layout)
         self.default_pose = layout.default_pose
         self.scale = np.concatenate([np.asarray(s, dtype=np.float64) for s in layout.scales])
         slices, start = [], 0
@@ -391,7 +398,7 @@ class LayoutObservation:
         self.buffer = np.zeros((1, layout.history, layout.frame_size), dtype=np.float32)
         self.perm = self._permutation(slices)
         self.steps = 0
-        self._lin_vel = None
+        self._lin_vel: np.ndarray | None = None
 
     def _permutation(self, slices: list[slice]) -> np.ndarray | None:
         """Index of each output element in the (H, F) frame-major oldest-first buffer; None when it is the identity."""
@@ -401,8 +408,8 @@ class LayoutObservation:
             perm = [k * f + j for k in frames for j in range(f)]
         else:
             perm = [k * f + j for s in slices for k in frames for j in range(s.start, s.stop)]
-        perm = np.array(perm)
-        return None if np.array_equal(perm, np.arange(h * f)) else perm
+        order = np.array(perm)
+        return None if np.array_equal(order, np.arange(h * f)) else order
 
     def _raw(self, name: str, state, command: np.ndarray, prev_action: np.ndarray) -> np.ndarray:
         idx = self.index
@@ -424,7 +431,10 @@ class LayoutObservation:
                 raise LayoutError("the policy reads base_lin_vel: the backend's state has none and no fresh value "
                                   "came from a source")
             return v
-        phase = 2.0 * math.pi * ((self.steps * self.dt / self.layout.gait_period) % 1.0)  # gait_phase
+        period = self.layout.gait_period
+        if period is None:  # refused at load for a layout with gait_phase; here for the type checker
+            raise LayoutError("gait_phase needs the layout's gait_period")
+        phase = 2.0 * math.pi * ((self.steps * self.dt / period) % 1.0)  # gait_phase
         return np.array([math.sin(phase), math.cos(phase)])
 
     def frame(self, state, command: np.ndarray, prev_action: np.ndarray,
@@ -465,8 +475,7 @@ class LayoutActionMapping:
 
     def __init__(self, layout: PolicyLayout) -> None:
         self.layout = layout
-        idx = layout.robot_index
-        self.index = None if np.array_equal(idx, np.arange(len(idx))) else idx
+        self.index = _reorder(layout)
         self.offset, self.scale, self.limit = layout.action_offset, layout.action_scale, layout.action_clip
 
     def clip(self, action: np.ndarray) -> np.ndarray:

@@ -274,6 +274,11 @@ class _Fields:
             raise DescriptionError(f"{self._key(key)} = {v!r} is beyond any legged robot (at most {hi:g})")
         return float(v)
 
+    def vector3(self, key: str, default: Any = ..., *, positive: bool = False,
+                bound: float | None = None) -> tuple[float, float, float]:
+        x, y, z = self.vector(key, 3, default, positive=positive, bound=bound)
+        return x, y, z
+
     def vector(self, key: str, n: int, default: Any = ..., *, positive: bool = False,
                bound: float | None = None) -> tuple[float, ...]:
         v = self.get(key, default)
@@ -348,11 +353,11 @@ def parse_robot(raw: dict, path: str = "<memory>") -> RobotDescription:
         name=name,
         summary=top.string("summary", name),
         sources=tuple(sources),
-        trunk_size=trunk.vector("size", 3, positive=True, bound=MAX_LENGTH),
+        trunk_size=trunk.vector3("size", positive=True, bound=MAX_LENGTH),
         trunk_mass=trunk.number("mass", positive=True, hi=MAX_MASS),
-        trunk_inertia=trunk.vector("inertia", 3, positive=True, bound=MAX_MASS),
-        trunk_com=trunk.vector("com", 3, [0.0, 0.0, 0.0], bound=MAX_LENGTH),
-        imu_pos=trunk.vector("imu_pos", 3, [0.0, 0.0, 0.0], bound=MAX_LENGTH),
+        trunk_inertia=trunk.vector3("inertia", positive=True, bound=MAX_MASS),
+        trunk_com=trunk.vector3("com", [0.0, 0.0, 0.0], bound=MAX_LENGTH),
+        imu_pos=trunk.vector3("imu_pos", [0.0, 0.0, 0.0], bound=MAX_LENGTH),
         base_height=stand.number("base_height", positive=True, hi=MAX_LENGTH),
         stand_kp=stand.number("kp", positive=True, hi=10_000.0),
         stand_kd=stand.number("kd", nonneg=True, hi=1000.0),
@@ -394,16 +399,16 @@ def _parse_leg(f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_o
                name_format: str) -> LegSpec:
     """One [[legs]] entry; geometry falls back to the shared [leg] table, mirrored in y for right-side legs."""
     name = f.string("name")
-    origin = f.vector("origin", 3, bound=MAX_LENGTH)
+    origin = f.vector3("origin", bound=MAX_LENGTH)
 
     def geom(key: str, **kw: Any) -> float:
         src = f if f.has(key) else defaults
         return src.number(key, **kw)
 
     if f.has("hip_to_thigh"):
-        hip_to_thigh = f.vector("hip_to_thigh", 3, bound=MAX_LENGTH)
+        hip_to_thigh = f.vector3("hip_to_thigh", bound=MAX_LENGTH)
     else:  # shared offset is written for a left leg (+y); mirror it for legs on the right (origin y < 0)
-        x, y, z = defaults.vector("hip_to_thigh", 3, bound=MAX_LENGTH)
+        x, y, z = defaults.vector3("hip_to_thigh", bound=MAX_LENGTH)
         hip_to_thigh = (x, -y if origin[1] < 0 else y, z)
     default_pose = f.vector("default_pose", 3)
     ranges = f.table("ranges", {})
@@ -432,7 +437,7 @@ def _parse_leg(f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_o
         if not lower <= default <= upper:
             raise DescriptionError(f"{f.where}.default_pose[{k}] = {default} is outside the {kind} joint range "
                                    f"{[lower, upper]}")
-        axis = jt.vector("axis", 3)
+        axis = jt.vector3("axis")
         if abs(np.linalg.norm(axis) - 1.0) > 1e-6:
             raise DescriptionError(f"joint_types.{kind}.axis must be a unit vector, got {list(axis)}")
         joints.append(JointSpec(

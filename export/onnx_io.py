@@ -91,6 +91,8 @@ def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | P
     # written beside the target and moved over it only once parity holds: a failed export leaves no file behind and
     # never replaces a good one
     tmp = path.with_name(path.name + ".partial")
+    if program is None:  # torch returns None only for the TorchScript exporter, which this never asks for
+        raise RuntimeError("torch.onnx.export returned no program")
     try:
         program.save(str(tmp), external_data=False)
         model = onnx.load(str(tmp))

@@ -133,7 +133,7 @@ def _from_torchscript(source: Path, layout: PolicyLayout):
     try:
         with warnings.catch_warnings(), contextlib.redirect_stderr(io.StringIO()):
             warnings.simplefilter("ignore")
-            torch.onnx.export(module, (example,), buf, dynamo=False, opset_version=OPSET,
+            torch.onnx.export(module, (example,), buf, dynamo=False,  # type: ignore[arg-type]  # a file object works opset_version=OPSET,
                               input_names=[layout.input_name], output_names=[layout.output_name],
                               dynamic_axes={layout.input_name: {0: "batch"}, layout.output_name: {0: "batch"}})
     except Exception as e:  # an operator the exporter cannot map, control flow it cannot trace

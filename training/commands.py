@@ -34,7 +34,7 @@ class CommandSampler:
     def __init__(self, desc: RobotDescription, cfg: dict, num_envs: int, dt: float, rng: np.random.Generator,
                  ) -> None:
         self.lo, self.hi = command_ranges(desc, cfg)
-        self.resample_s = tuple(cfg["resample_s"])
+        self.resample_s = (float(cfg["resample_s"][0]), float(cfg["resample_s"][1]))
         self.standing_prob = float(cfg["standing_prob"])
         self.min_speed = float(cfg["min_speed"])
         self.dt, self.rng = dt, rng
@@ -51,7 +51,8 @@ class CommandSampler:
         cmd[slow, :2] = 0.0
         cmd[self.rng.random(n) < self.standing_prob] = 0.0
         self.commands[ids] = cmd
-        self.timer[ids] = np.round(self.rng.uniform(*self.resample_s, size=n) / self.dt).astype(np.int64)
+        lo, hi = self.resample_s
+        self.timer[ids] = np.round(self.rng.uniform(lo, hi, size=n) / self.dt).astype(np.int64)
 
     def tick(self) -> None:
         """One policy step: redraw the commands whose time is up."""

@@ -196,8 +196,8 @@ def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 
         model.train()
         total = 0.0
         for _ in tqdm(range(steps_per_epoch), desc=f"epoch {epoch}", unit="batch", leave=False, disable=None):
-            loss = sum(_loss(model, s, torch.randint(len(s.obs), (per_robot,)), descriptor_noise)
-                       for s in train) / len(train)
+            loss = torch.stack([_loss(model, s, torch.randint(len(s.obs), (per_robot,)), descriptor_noise)
+                                for s in train]).mean()
             opt.zero_grad(set_to_none=True)
             loss.backward()
             nn.utils.clip_grad_norm_(model.parameters(), 1.0)

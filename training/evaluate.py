@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -127,7 +128,7 @@ def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat"
     steps = np.maximum(steps, 1)
     per_env = {"return": ret, "lin_vel_error": lin_err / steps, "yaw_rate_error": yaw_err / steps,
                "tracking": track / steps, "fall": fell.astype(np.float64), "seconds": steps * env.dt}
-    result = {k: float(v.mean()) for k, v in per_env.items() if k != "fall"}
+    result: dict[str, Any] = {k: float(v.mean()) for k, v in per_env.items() if k != "fall"}
     result["fall_rate"] = float(fell.mean())
     result["episodes"] = n
     result["per_command"] = [

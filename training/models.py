@@ -47,7 +47,8 @@ def init_action_mean(model: nn.Module, action: np.ndarray, weight_scale: float =
 
     Used with ``unilegs.training.stance.standing_action`` so that a fresh policy stands at the policy gains.
     """
-    last = [m for m in model.mlp.modules() if isinstance(m, nn.Linear)][-1]
+    mlp = model.get_submodule("mlp")
+    last = [m for m in mlp.modules() if isinstance(m, nn.Linear)][-1]
     if last.out_features != len(action):
         raise ValueError(f"actor has {last.out_features} outputs, action has {len(action)}")
     with torch.no_grad():

@@ -74,6 +74,11 @@ class DomainRandomizer:
         if _on(cfg, "contact"):
             self._solref = batch.expand("geom_solref")
 
+    def _draw(self, item: str, key: str, size: int | tuple[int, ...]) -> np.ndarray:
+        """Uniform draws in the config's ``[randomization.<item>] <key> = [lo, hi]``."""
+        lo, hi = self.cfg[item][key]
+        return self.rng.uniform(float(lo), float(hi), size=size)
+
     def _latency_steps(self, item: str, k: int) -> np.ndarray:
         """Per-env latency of ``item`` in whole physics steps, uniform over the steps inside ``range_ms``."""
         lo, hi = (round(v * 1e-3 / self.physics_dt) for v in self.cfg[item]["range_ms"])
@@ -85,11 +90,11 @@ class DomainRandomizer:
             return
         c, rng, k = self.cfg, self.rng, len(ids)
         if _on(c, "ground_friction"):
-            self.friction[ids] = rng.uniform(*c["ground_friction"]["range"], size=k)
+            self.friction[ids] = self._draw("ground_friction", "range", k)
             self._friction[ids, self.floor, 0] = self.friction[ids]
         if _on(c, "link_mass"):
-            s = rng.uniform(*c["link_mass"]["scale"], size=(k, 1))
-            added = rng.uniform(*c["link_mass"]["trunk_added"], size=k)
+            s = self._draw("link_mass", "scale", (k, 1))
+            added = self._draw("link_mass", "trunk_added", k)
             mass = self._mass0[None, :] * s
             inertia = self._inertia0[None, :, :] * s[:, :, None]
             base = self._mass0[self.trunk] * s[:, 0]
@@ -98,14 +103,14 @@ class DomainRandomizer:
             self._mass[ids], self._inertia[ids] = mass, inertia
             self.mass_scale[ids], self.trunk_added[ids] = s[:, 0], added
         if _on(c, "joint_friction"):
-            self.frictionloss[ids] = rng.uniform(*c["joint_friction"]["range"], size=(k, 1))
+            self.frictionloss[ids] = self._draw("joint_friction", "range", (k, 1))
             self._frictionloss[np.ix_(ids, self._dof_list())] = self.frictionloss[ids]
         if _on(c, "joint_damping"):
-            self.damping[ids] = rng.uniform(*c["joint_damping"]["range"], size=(k, 1))
+            self.damping[ids] = self._draw("joint_damping", "range", (k, 1))
             self._damping[np.ix_(ids, self._dof_list())] = self.damping[ids]
         setconst = _on(c, "link_mass")
         if _on(c, "armature"):
-            self.armature[ids] = rng.uniform(*c["armature"]["range"], size=(k, 1))
+            self.armature[ids] = self._draw("armature", "range", (k, 1))
             self._armature[np.ix_(ids, self._dof_list())] = self.armature[ids]
             setconst = True
         if _on(c, "com_offset"):
@@ -115,10 +120,10 @@ class DomainRandomizer:
         if setconst:
             self.batch.set_const(np.sort(ids))  # masses, armature and CoM feed mj_setConst's derived constants
         if _on(c, "actuator_strength"):
-            self.strength[ids] = rng.uniform(*c["actuator_strength"]["scale"], size=(k, self.strength.shape[1]))
+            self.strength[ids] = self._draw("actuator_strength", "scale", (k, self.strength.shape[1]))
         if _on(c, "pd_gains"):
-            self.kp_scale[ids] = rng.uniform(*c["pd_gains"]["kp_scale"], size=(k, self.kp_scale.shape[1]))
-            self.kd_scale[ids] = rng.uniform(*c["pd_gains"]["kd_scale"], size=(k, self.kd_scale.shape[1]))
+            self.kp_scale[ids] = self._draw("pd_gains", "kp_scale", (k, self.kp_scale.shape[1]))
+            self.kd_scale[ids] = self._draw("pd_gains", "kd_scale", (k, self.kd_scale.shape[1]))
         if _on(c, "joint_offset"):
             m = float(c["joint_offset"]["max"])
             self.joint_offset[ids] = rng.uniform(-m, m, size=(k, self.joint_offset.shape[1]))
@@ -127,8 +132,8 @@ class DomainRandomizer:
         if _on(c, "obs_latency"):
             self.obs_latency[ids] = self._latency_steps("obs_latency", k)
         if _on(c, "contact"):
-            self._solref[ids, self.floor, 0] = rng.uniform(*c["contact"]["timeconst"], size=k)
-            self._solref[ids, self.floor, 1] = rng.uniform(*c["contact"]["dampratio"], size=k)
+            self._solref[ids, self.floor, 0] = self._draw("contact", "timeconst", k)
+            self._solref[ids, self.floor, 1] = self._draw("contact", "dampratio", k)
         self.schedule_push(ids)
 
     def _dof_list(self) -> np.ndarray:

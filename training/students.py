@@ -75,7 +75,8 @@ def base_descriptor(desc: RobotDescription) -> np.ndarray:
 # are not in the descriptor at all: they bound the motors, they do not shape the gait.
 def _columns(fields: tuple[tuple[str, int], ...], *names: str) -> list[int]:
     """Column indices of the named fields of a descriptor layout."""
-    out, start = [], 0
+    out: list[int] = []
+    start = 0
     for name, width in fields:
         if name in names:
             out += range(start, start + width)
@@ -257,7 +258,8 @@ class RobotPolicy(nn.Module):
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         base, joints = split_observation(obs, self.num_joints)
         b = obs.shape[0]
-        return self.student(base, joints, self.base_desc.expand(b, -1), self.joint_desc.expand(b, -1, -1))
+        base_desc, joint_desc = self.get_buffer("base_desc"), self.get_buffer("joint_desc")
+        return self.student(base, joints, base_desc.expand(b, -1), joint_desc.expand(b, -1, -1))
 
 
 class MLPTeacherPolicy(nn.Module):
