@@ -3,6 +3,7 @@
     python benchmarks/runtime_rollout.py models/teachers/go2/teacher_go2.onnx [--robot go2] [--seconds 20]
     python benchmarks/runtime_rollout.py POLICY.onnx --from-spawn    # WALK starts like a training episode
     python benchmarks/runtime_rollout.py wrapped.onnx --cmd 0.5,0,0 --seconds 10 --model menagerie
+    python benchmarks/runtime_rollout.py POLICY.onnx --robot imported.toml --model robot.xml --cmd 0,0.3,0
 
 This is the sim-to-sim check the env evaluation cannot give: the policy goes through the runtime's whole path
 (PASSIVE -> STAND -> WALK, observation assembly, safety limits, watchdogs) exactly as `unilegs-run` runs it. Per
@@ -24,7 +25,7 @@ from unilegs.runtime.operator import FixedCommand
 from unilegs.runtime.policy import OnnxPolicy
 from unilegs.runtime.safety import SafetyConfig
 
-COMMANDS = ((0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 0.8), (0.0, 0.0, 0.0))
+COMMANDS = ((0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, 0.8), (0.0, 0.0, 0.0))
 
 
 class VelocityProbe:
@@ -60,7 +61,8 @@ def main() -> None:
     ap.add_argument("--robot", default="go2")
     ap.add_argument("--seconds", type=float, default=20.0, help="WALK duration per command")
     ap.add_argument("--from-spawn", action="store_true", help="skip PASSIVE and the 2 s stand (start like training)")
-    ap.add_argument("--model", choices=["builtin", "menagerie"], default="builtin", help="MuJoCo model of the robot")
+    ap.add_argument("--model", default="builtin",
+                    help="MuJoCo model of the robot: builtin, menagerie or the path of an MJCF file")
     ap.add_argument("--cmd", action="append", help="vx,vy,wz (repeatable; default: four fixed commands)")
     ap.add_argument("--realtime", action="store_true", help="physics in its own thread in real time, as unilegs-run "
                                                              "runs it (default: lockstep, deterministic)")

@@ -211,3 +211,118 @@ def load_menagerie_model(desc: RobotDescription) -> tuple[mujoco.MjModel, list[s
     """Compiled Menagerie model plus the Menagerie joint name of each description joint."""
     spec, joints = load_menagerie_spec(desc)
     return spec.compile(), joints
+
+
+# ---- any MJCF by path ------------------------------------------------------------------------------------------------
+def _stderr_note(text: str) -> None:
+    import sys
+
+    print(f"unilegs: {text}", file=sys.stderr)
+
+
+def read_spec(path, note=_stderr_note) -> mujoco.MjSpec:
+    """An MJCF (or URDF, through MuJoCo's own parser) file as an editable spec, with a one-line ``DescriptionError``
+    for a file that is missing or not a model. Mesh files that are absent are dropped with the geoms using them, with
+    a ``note``: published robot files often ship without their visual meshes, and a controller needs none."""
+    from pathlib import Path
+
+    p = Path(path)
+    if not p.is_file():
+        raise DescriptionError(f"model file not found: {p}")
+    if p.suffix.lower() not in (".xml", ".mjcf", ".urdf"):
+        raise DescriptionError(f"{p}: not a model file (an MJCF .xml or a .urdf)")
+    try:
+        spec = mujoco.MjSpec.from_file(str(p))
+    except Exception as e:  # mujoco raises ValueError with the parser's multi-line message
+        raise DescriptionError(f"{p}: not a MuJoCo model (MJCF or URDF): {_one_line(e)}") from None
+    _drop_missing_meshes(spec, p, note)
+    return spec
+
+
+def _one_line(e: Exception) -> str:
+    """MuJoCo's multi-line error as one line ("XML parse error 6: Error=... Line number=1: ...")."""
+    return " ".join(line.strip() for line in str(e).strip().splitlines()) or type(e).__name__
+
+
+def _drop_missing_meshes(spec: mujoco.MjSpec, path, note) -> None:
+    from pathlib import Path
+
+    base = Path(spec.modelfiledir or Path(path).parent) / (spec.meshdir or "")
+    gone = {m.name: m.file for m in spec.meshes
+            if m.file and not (Path(m.file) if Path(m.file).is_absolute() else base / m.file).is_file()}
+    if not gone:
+        return
+    geoms = [g for g in spec.geoms if g.meshname in gone]
+    colliding = sum(1 for g in geoms if g.contype or g.conaffinity)
+    for g in geoms:
+        spec.delete(g)
+    for m in [m for m in spec.meshes if m.name in gone]:
+        spec.delete(m)
+    extra = f", {colliding} of them colliding (contacts change)" if colliding else ""
+    note(f"{path}: {len(gone)} mesh file(s) not found (e.g. {next(iter(gone.values()))}): dropped them and the "
+         f"{len(geoms)} geom(s) that use them{extra}")
+
+
+def free_body(spec: mujoco.MjSpec, where: str) -> mujoco.MjsBody:
+    """The one body with a free joint: the floating trunk."""
+    free = [j for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE]
+    if len(free) != 1:
+        raise DescriptionError(f"{where}: {'no' if not free else len(free)} free joint(s); a legged robot needs "
+                               "exactly one, on its trunk (<freejoint/> in the trunk body)")
+    return free[0].parent
+
+
+def load_mjcf_spec(path, desc: RobotDescription, note=_stderr_note) -> tuple[mujoco.MjSpec, list[str]]:
+    """The robot in an MJCF file (a robot or a scene), with our motors and sensors; returns (spec, joint names).
+
+    Joints are mapped by name (the description's names, or its ``[menagerie]`` joint format). The model's own joint
+    dynamics (damping, armature, friction, limits), masses and contacts are kept; its actuators are replaced by the
+    same torque motors as the builtin model, so our PD runs as on every other model; its sensors and keyframes are
+    dropped (ours are added). A file without a ground plane (a robot, not a scene) gets the builtin flat floor.
+    """
+    return fit_spec(read_spec(path, note), desc, str(path))
+
+
+def fit_spec(spec: mujoco.MjSpec, desc: RobotDescription, where: str) -> tuple[mujoco.MjSpec, list[str]]:
+    """``load_mjcf_spec`` on a spec already read (``where`` names it in errors)."""
+    path = where
+    base = free_body(spec, where)
+    joints = list(desc.joint_names)
+    have = {j.name for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_HINGE}
+    if not set(joints) <= have and desc.menagerie is not None:
+        joints = [desc.menagerie["joint_format"].format(leg=j.leg, joint=j.kind) for j in desc.joints]
+    missing = [n for n in joints if n not in have]
+    if missing:
+        raise DescriptionError(f"{path}: no hinge joint(s) {', '.join(missing)} for robot {desc.name}; the model has "
+                               f"{', '.join(sorted(have)) or 'none'} (joints are mapped by name)")
+    for el in list(spec.actuators) + list(spec.sensors) + list(spec.keys):
+        spec.delete(el)  # position servos would fight our PD; sensor and keyframe names/sizes are ours to set
+    _set_options(spec, desc)
+    floors = (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD)
+    if not any(g.type in floors for g in spec.worldbody.geoms):
+        _add_floor(spec, None)
+    imu = desc.menagerie["imu_site"] if desc.menagerie else "imu"
+    if spec.site(imu) is None:
+        base.add_site(name=imu, pos=list(desc.imu_pos))
+    foot_sites = [leg.foot_name for leg in desc.legs]
+    feet = foot_sites if all(spec.site(s) is not None for s in foot_sites) else None
+    _add_actuators_and_sensors(spec, desc, joints, imu, feet)
+    return spec, joints
+
+
+def load_mjcf_model(path, desc: RobotDescription, note=_stderr_note) -> tuple[mujoco.MjModel, list[str]]:
+    """Compiled model of an MJCF file plus its joint name for each description joint (see ``load_mjcf_spec``)."""
+    spec, joints = load_mjcf_spec(path, desc, note)
+    return compile_spec(spec, str(path)), joints
+
+
+def compile_spec(spec: mujoco.MjSpec, where: str) -> mujoco.MjModel:
+    """Compile a spec of a floating robot: one-line ``DescriptionError`` on failure or a free joint not first."""
+    try:
+        model = spec.compile()
+    except Exception as e:
+        raise DescriptionError(f"{where}: does not compile: {_one_line(e)}") from None
+    free = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE]
+    if not free or model.jnt_qposadr[free[0]] != 0:  # the HAL reads the trunk pose at qpos[0:7]
+        raise DescriptionError(f"{where}: the free joint must be the model's first joint (its trunk the first body)")
+    return model

@@ -1,7 +1,8 @@
 """The MuJoCo backend: a simulated robot behind the same HAL as the real one.
 
-The model comes from the robot description (``unilegs.mjcf.build_model``) or from MuJoCo Menagerie
-(``model="menagerie"``), joints mapped by name. Like a motor driver, the latest ``JointCommand`` is applied as PD at
+The model comes from the robot description (``unilegs.mjcf.build_model``), from MuJoCo Menagerie
+(``model="menagerie"``) or from any MJCF file (``model="path/to/robot.xml"``, a robot or a scene), joints mapped by
+name; a file's own joint dynamics are kept, its actuators replaced by our torque motors (``unilegs.mjcf.load_mjcf_spec``). Like a motor driver, the latest ``JointCommand`` is applied as PD at
 every physics step (200 Hz), not once per policy tick.
 
 Two clocks:
@@ -25,7 +26,7 @@ import numpy as np
 from unilegs.binding import IMU_SENSORS, RobotBinding
 from unilegs.contract import pd_torque
 from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
-from unilegs.mjcf import HeightField, build_model, home_qpos, load_menagerie_model
+from unilegs.mjcf import HeightField, build_model, home_qpos, load_menagerie_model, load_mjcf_model
 from unilegs.robot import RobotDescription
 
 
@@ -33,13 +34,16 @@ class SimRobot:
     """A MuJoCo robot with description-ordered joint access and a motor-driver PD."""
 
     def __init__(self, desc: RobotDescription, model: str = "builtin", terrain: HeightField | None = None) -> None:
+        """``model``: "builtin", "menagerie" or the path of an MJCF file (``DescriptionError`` if it does not fit)."""
         self.desc = desc
         if model == "builtin":
             self.model, joint_names = build_model(desc, terrain), list(desc.joint_names)
         elif model == "menagerie":
             self.model, joint_names = load_menagerie_model(desc)
+        elif terrain is None:
+            self.model, joint_names = load_mjcf_model(model, desc)
         else:
-            raise ValueError(f"unknown model source {model!r}: use 'builtin' or 'menagerie'")
+            raise ValueError("a terrain height field needs the builtin model, not a model file")
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.joint_names = joint_names
@@ -93,6 +97,15 @@ class SimRobot:
         out = np.empty(3)
         mujoco.mju_rotVecQuat(out, self.data.qvel[0:3], np.array([w, -x, -y, -z]))
         return out
+
+    def heading_velocity(self) -> tuple[float, float, float]:
+        """Trunk velocity in the heading frame (world velocity rotated by the trunk's yaw only: forward, left) and
+        the yaw rate, from MuJoCo's truth: what a velocity command asks for."""
+        w, x, y, z = self.data.qpos[3:7]
+        yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+        c, s = np.cos(yaw), np.sin(yaw)
+        vx, vy, wz = self.data.qvel[0], self.data.qvel[1], self.data.qvel[5]
+        return float(c * vx + s * vy), float(-s * vx + c * vy), float(wz)
 
     @property
     def base_height(self) -> float:
@@ -153,6 +166,11 @@ class SimHal(HardwareInterface):
         more than 0.1 s behind real time."""
         with self._lock:
             return dict(self._stats)
+
+    def heading_velocity(self) -> tuple[float, float, float]:
+        """``SimRobot.heading_velocity`` under the lock (in real time the physics thread steps the data)."""
+        with self._lock:
+            return self.robot.heading_velocity()
 
     # ---- lifecycle ----------------------------------------------------------------------------------------------
     def open(self) -> None:

@@ -70,8 +70,9 @@ def build_parser() -> argparse.ArgumentParser:
                         f"each deadline, so the tick starts with warm caches (default {LoopConfig.warm_s * 1e3:g}; "
                         "0: off)")
     sim = p.add_argument_group("sim backend")
-    sim.add_argument("--model", choices=["builtin", "menagerie"], default="builtin",
-                     help="MuJoCo model: built from the description, or MuJoCo Menagerie's")
+    sim.add_argument("--model", default="builtin",
+                     help="MuJoCo model: builtin (built from the description), menagerie (MuJoCo Menagerie's), or "
+                          "the path of an MJCF robot or scene file (joints mapped by name, its joint dynamics kept)")
     sim.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
     sim.add_argument("--lockstep", action="store_true", help="simulated time, as fast as possible (no real time)")
     go2 = p.add_argument_group("go2 backend (zenoh)")
@@ -250,7 +251,7 @@ def _on_sigterm(stop: dict):
 
 def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
     sources = [FixedCommand(velocity)]
-    loop = lin_vel = None
+    loop = lin_vel = achieved = None
     try:
         try:
             hal.open()
@@ -275,7 +276,11 @@ def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
             except (ConnectionError, ValueError) as e:  # the motors are not enabled yet
                 print(f"unilegs-run: --lin-vel-source zenoh: {e}", file=sys.stderr)
                 return EXIT_REFUSED
-        loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, recorder,
+        if args.hal == "sim":  # the simulator knows the truth: achieved vs commanded velocity in the summary
+            from unilegs.runtime.achieved import AchievedVelocity
+
+            achieved = AchievedVelocity(hal, recorder)
+        loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, achieved or recorder,
                            lin_vel_source=lin_vel)
         loop.stop_reason = stop["reason"]
         stop["loop"] = loop
@@ -292,6 +297,8 @@ def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
         if recorder is not None:
             recorder.close()
     print(stats.summary(dict(loop.safety.counts)))
+    if achieved is not None:
+        print(achieved.summary())
     if recorder is not None:
         print(f"  recording       {args.record}")
     return EXIT_FAULT if loop.fault is not None and loop.fault.kind != "operator" else EXIT_OK

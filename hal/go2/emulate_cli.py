@@ -61,7 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = _OneLineParser(prog="unilegs-emulate", description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("robot", choices=["go2"], help="the robot to emulate")
-    ap.add_argument("--model", choices=["builtin", "menagerie"], default="builtin")
+    ap.add_argument("--model", default="builtin",
+                    help="builtin, menagerie, or the path of an MJCF robot or scene file (joints mapped by name)")
     ap.add_argument("--port", type=int, default=DEFAULT_PORT, help="loopback port to listen on (default 7447)")
     ap.add_argument("--listen", action="append", help="explicit zenoh listen endpoint(s) instead of loopback")
     ap.add_argument("--key-prefix", default=None, help="serve keys under this prefix, like zenoh-bridge-dds --scope")
@@ -87,8 +88,12 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     opts = ZenohOptions(port=args.port, listen=tuple(args.listen) if args.listen else None, prefix=args.key_prefix,
                         config_file=args.zenoh_config, serve=True)
-    emu = Go2Emulator(desc, args.model, opts, cmd_timeout_s=args.cmd_timeout_ms / 1e3, damp_kd=desc.damp_kd,
-                      remote=remote, faults=EmulatorFaults())
+    try:  # a model file that is missing or does not fit the Go2: one line, before anything is served
+        emu = Go2Emulator(desc, args.model, opts, cmd_timeout_s=args.cmd_timeout_ms / 1e3, damp_kd=desc.damp_kd,
+                          remote=remote, faults=EmulatorFaults())
+    except (ValueError, DescriptionError) as e:
+        print(f"unilegs-emulate: {e}", file=sys.stderr)
+        return 2
     stop = {"now": False}
     signal.signal(signal.SIGTERM, lambda *_: stop.update(now=True))
     try:
