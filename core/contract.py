@@ -49,8 +49,23 @@ class ContractError(ValueError):
     """A policy, observation or metadata does not match the contract of the robot it is used with."""
 
 
+class Stacked:
+    """Sizes of an observation of ``history`` frames of ``terms`` ((name, size) pairs); shared by every layout."""
+
+    terms: tuple[tuple[str, int], ...]
+    history: int
+
+    @property
+    def frame_size(self) -> int:
+        return sum(size for _, size in self.terms)
+
+    @property
+    def size(self) -> int:
+        return self.history * self.frame_size
+
+
 @dataclass(frozen=True)
-class ObservationLayout:
+class ObservationLayout(Stacked):
     """Where each term sits in one frame, and how frames are stacked."""
 
     num_joints: int
@@ -61,14 +76,6 @@ class ObservationLayout:
         n = self.num_joints
         object.__setattr__(self, "terms", (("base_ang_vel", 3), ("projected_gravity", 3), ("command", 3),
                                            ("joint_pos", n), ("joint_vel", n), ("prev_action", n)))
-
-    @property
-    def frame_size(self) -> int:
-        return sum(size for _, size in self.terms)
-
-    @property
-    def size(self) -> int:
-        return self.history * self.frame_size
 
     def slices(self) -> dict[str, slice]:
         """Slice of each term inside one frame."""

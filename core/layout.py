@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from unilegs.contract import ContractError, projected_gravity
+from unilegs.contract import ContractError, Stacked, projected_gravity
 from unilegs.robot import RobotDescription
 
 LAYOUTS_PACKAGE = "unilegs.configs"
@@ -78,7 +78,7 @@ class LayoutError(ContractError):
 
 # ---- the resolved layout -------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class PolicyLayout:
+class PolicyLayout(Stacked):
     """A layout made concrete for one robot; every per-joint array is in the policy's joint order."""
 
     name: str
@@ -105,14 +105,6 @@ class PolicyLayout:
     sources: tuple[str, ...] = ()
     robot_index: np.ndarray | None = field(default=None, compare=False)
     """Robot joint index of each policy joint (set by ``bind``)."""
-
-    @property
-    def frame_size(self) -> int:
-        return sum(size for _, size in self.terms)
-
-    @property
-    def size(self) -> int:
-        return self.history * self.frame_size
 
     @property
     def needs(self) -> set[str]:

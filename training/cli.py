@@ -12,6 +12,7 @@ Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``dis
 from __future__ import annotations
 
 import argparse
+import pickle
 import json
 import sys
 from pathlib import Path
@@ -32,6 +33,7 @@ def _train_parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default=None, help="run directory (default runs/teacher/<robot>-<preset>)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--envs", type=int, default=None, help="number of parallel envs (default: the preset's)")
+    t.add_argument("--init", default=None, help="start the actor from this teacher checkpoint (same robot)")
     t.add_argument("--max-minutes", type=float, default=None,
                    help="stop after this much training time (collection + learning), saving a checkpoint")
     from unilegs.training.distill_cli import add_parsers
@@ -56,8 +58,8 @@ def train_main(argv: list[str] | None = None) -> int:
         over = {"env": {"num_envs": args.envs}} if args.envs else None
         try:
             run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over,
-                        max_minutes=args.max_minutes)
-        except (FileExistsError, FileNotFoundError, ValueError) as e:
+                        max_minutes=args.max_minutes, init=args.init)
+        except (FileExistsError, FileNotFoundError, ValueError, pickle.UnpicklingError) as e:
             print(f"unilegs-train: {e}", file=sys.stderr)
             return 2
         print(f"unilegs-train: done; checkpoints and logs in {run}")

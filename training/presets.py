@@ -68,7 +68,7 @@ class ConfigError(ValueError):
     """A training config key that does not exist, or a value of the wrong type; the message names the key."""
 
 
-RUN_KEYS = {"preset": str, "robot": str, "seed": int, "run_name": str}  # written by unilegs-train into config.toml
+RUN_KEYS = {"preset": str, "robot": str, "seed": int, "run_name": str, "init": str}  # written by unilegs-train into config.toml
 
 
 ANY_KEY = frozenset({"*"})  # a class that takes **kwargs: any key may be meant for it

@@ -21,6 +21,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
+from unilegs.checks import number
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.env import LocomotionEnv
 from unilegs.training.models import init_action_mean
@@ -103,8 +104,12 @@ def latest_checkpoint(run_dir: str | Path) -> Path | None:
 
 def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume: bool = False,
           terrain: str | None = None, out: str | Path | None = None, seed: int = 0,
-          overrides: dict | None = None, max_minutes: float | None = None) -> Path:
-    """Train a teacher; returns the run directory. ``max_minutes`` ends it earlier, by training time."""
+          overrides: dict | None = None, max_minutes: float | None = None, init: str | Path | None = None) -> Path:
+    """Train a teacher; returns the run directory. ``max_minutes`` ends it earlier, by training time; ``init``
+    starts the actor (weights, observation normaliser, action std) from another teacher's checkpoint of the same
+    robot, e.g. a flat-ground teacher fine-tuned on terrain and randomised dynamics (the critic starts fresh)."""
+    if max_minutes is not None:
+        number("--max-minutes", max_minutes, 0.0, 1e5, lo_open=True, unit="min")
     run_dir = Path(out) if out else Path("runs") / "teacher" / f"{robot}-{preset}"
     if resume:
         if not (run_dir / "config.toml").is_file():
@@ -134,6 +139,16 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
         runner.load(str(ckpt))
         runner.current_learning_iteration += 1  # rsl_rl stores the last finished iteration; continue after it
         print(f"resumed from {ckpt} (iteration {runner.current_learning_iteration})")
+    if init is not None and not resume:
+        state = torch.load(init, map_location="cpu", weights_only=True)
+        if not isinstance(state, dict) or "actor_state_dict" not in state:
+            raise ValueError(f"--init {init}: not a teacher checkpoint (no actor_state_dict)")
+        try:
+            runner.alg.actor.load_state_dict(state["actor_state_dict"])
+        except RuntimeError as e:  # another robot's or another network size's actor
+            raise ValueError(f"--init {init}: does not fit this actor ({str(e).splitlines()[0]})") from e
+        cfg["init"] = str(init)
+        print(f"actor initialised from {init}", flush=True)
     save_config(cfg, run_dir / "config.toml")
     n = int(iterations if iterations is not None else cfg["runner"]["max_iterations"])
     print(f"unilegs-train: {desc.name}, preset {cfg['preset']}, terrain {cfg['terrain']['kind']}, "

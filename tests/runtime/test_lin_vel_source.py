@@ -12,24 +12,13 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 
-from unilegs.export import cli as export_cli
 from unilegs.hal.base import HalError
 from unilegs.runtime import cli as run_cli
 from unilegs.runtime.estimate import StreamedVector, ZenohLinVel
 from unilegs.runtime.policy import OnnxPolicy
 
-MOTION = Path(__file__).resolve().parents[1] / "data" / "unitree_rl_gym_go2" / "motion.pt"
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
-
-
-@pytest.fixture(scope="module")
-def wrapped(tmp_path_factory):
-    out = tmp_path_factory.mktemp("wrap") / "go2_legged_gym.onnx"
-    assert export_cli.main(["--wrap", str(MOTION), "--layout", "legged_gym_go2", "--robot", "go2",
-                            "-o", str(out)]) == 0
-    return out
 
 
 def test_streamed_vector_parses_expires_and_counts_garbage():

@@ -24,14 +24,6 @@ MOTION = DATA / "motion.pt"
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
 
-@pytest.fixture(scope="module")
-def wrapped(tmp_path_factory):
-    out = tmp_path_factory.mktemp("wrap") / "go2_legged_gym.onnx"
-    assert export_cli.main(["--wrap", str(MOTION), "--layout", "legged_gym_go2", "--robot", "go2",
-                            "-o", str(out)]) == 0
-    return out
-
-
 def test_wrapped_file_carries_the_layout_and_matches_the_torchscript(wrapped, go2):
     meta = {p.key: p.value for p in onnx.load(str(wrapped)).metadata_props}
     assert "unilegs.layout" in meta and '"name": "legged_gym_go2"' in meta["unilegs.layout"]
