@@ -120,16 +120,17 @@ def faults_line(out: str) -> str:
     return next(ln for ln in out.splitlines() if ln.strip().startswith("faults"))
 
 
-# Emulator seconds: L2+A held 1.5-3 s (the runtime starts well within), stand ramp 2 s, Start at 5 s, L2+B at 7 s.
-REMOTE = "1.5:L2+A,3:,5:start,5.5:,7:L2+B,8:"
-L2B_AT = 7.0
+# Emulator seconds: L2+A held 2.5-4 s (the runtime is up well before: a chord already held when it starts does not
+# fire), stand ramp 2 s, Start at 6 s, L2+B at 8 s.
+REMOTE = "2.5:L2+A,4:,6:start,6.5:,8:L2+B,9:"
+L2B_AT = 8.0
 
 
 def test_stand_walk_and_damp_from_the_remote(hold_policy, go2_desc, capsys):
     port = free_port()
     emu = Emulator(port, "--remote", REMOTE)
     try:
-        rc = cli.main(["--hal", "go2", "--port", str(port), "--policy", str(hold_policy), "--duration", "8",
+        rc = cli.main(["--hal", "go2", "--port", str(port), "--policy", str(hold_policy), "--duration", "9",
                        "--stale-ms", "500", "--overrun-ms", "500"])
     finally:
         emu_rc = emu.stop()
@@ -161,9 +162,9 @@ def test_stand_walk_and_damp_from_the_remote(hold_policy, go2_desc, capsys):
 
 def test_an_emulator_fault_from_the_command_line_ends_in_damp(go2_desc, capsys):
     port = free_port()
-    emu = Emulator(port, "--remote", "1.5:L2+A,3:", "--fault", "freeze@3.5")  # freeze during the stand ramp
+    emu = Emulator(port, "--remote", "2.5:L2+A,4:", "--fault", "freeze@4.5")  # freeze during the stand ramp
     try:
-        rc = cli.main(["--hal", "go2", "--port", str(port), "--no-policy", "--duration", "4.5",
+        rc = cli.main(["--hal", "go2", "--port", str(port), "--no-policy", "--duration", "5.5",
                        "--stale-ms", "300", "--overrun-ms", "500"])
     finally:
         emu.stop()
@@ -175,7 +176,7 @@ def test_an_emulator_fault_from_the_command_line_ends_in_damp(go2_desc, capsys):
     assert "stale_state" in line or ("hal_damped" in line and "stale" in line), out
     assert any("fault freeze=True" in ln for ln in emu.lines)
     st = emu.reports[-1]["stats"]
-    assert st["first_damp_t"] is not None and st["first_damp_t"] >= 3.5, st
+    assert st["first_damp_t"] is not None and st["first_damp_t"] >= 4.5, st
     assert st["lowcmd_kp"] > 0 and st["lowcmd_kp_after_damp"] == 0, st
 
 

@@ -193,9 +193,10 @@ def test_emulator_delay_fault_from_the_command_line_damps(tmp_path, capsys):
     from tests.hal.test_go2_end_to_end import Emulator, faults_line, transitions
 
     port = free_port()
-    emu = Emulator(port, "--remote", "1.5:L2+A,3:", "--fault", "delay=50@4")  # during the stand
+    # L2+A at 2.5 s: the runtime is up by then (a chord already held when it starts does not fire)
+    emu = Emulator(port, "--remote", "2.5:L2+A,4:", "--fault", "delay=50@5")  # during the stand
     try:
-        rc = cli.main(["--hal", "go2", "--port", str(port), "--no-policy", "--duration", "6",
+        rc = cli.main(["--hal", "go2", "--port", str(port), "--no-policy", "--duration", "7",
                        "--stale-ms", "300", "--overrun-ms", "500", "--record", str(tmp_path / "go2.mcap")])
     finally:
         emu.stop()
@@ -205,7 +206,7 @@ def test_emulator_delay_fault_from_the_command_line_damps(tmp_path, capsys):
     assert "LowState late" in faults_line(out), out
     assert "late_frames" in out  # the HAL's counters in the summary
     st = emu.reports[-1]["stats"]
-    assert 4.0 < st["first_damp_t"] < 4.5, st  # damping reached the robot within 0.5 s of the delay starting
+    assert 5.0 < st["first_damp_t"] < 5.5, st  # damping reached the robot within 0.5 s of the delay starting
     assert st["lowcmd_kp_after_damp"] == 0, st
     with open(tmp_path / "go2.mcap", "rb") as f:
         hal = [json.loads(m.data) for _, _, m in make_reader(f).iter_messages(topics=["/unilegs/hal"])]
