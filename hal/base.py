@@ -1,16 +1,24 @@
 """The hardware interface every backend implements, in the spirit of ros2_control's hardware interface.
 
 A backend exposes declared state (``RobotState``) and command (``JointCommand``) interfaces, in the joint order of the
-robot description it was opened for, and an explicit lifecycle:
+robot description it was opened for. The lifecycle belongs to this base class, as ros2_control's ``SystemInterface``
+keeps transitions in the framework; a backend implements hooks and never checks or sets the state itself:
 
-    UNCONFIGURED --open()--> INACTIVE --enable()--> ACTIVE --damp()--> DAMPING
-         ^                      |  ^                  |                   |
-         +------- close() ------+  +---- (reopen) ----+---- close() ------+--> FINALIZED
+    UNCONFIGURED --open()--> INACTIVE --enable()--> ACTIVE
+         |                      |                     |
+         |                      +------ damp() -------+--> DAMPING   (latched)
+         |                      |                     |       |
+         +------ close() -------+------- close() -----+-------+--> FINALIZED   (close() from any state; idempotent)
 
-* INACTIVE: state can be read; commands are refused (``write`` raises ``HalStateError``).
-* ACTIVE: ``write`` forwards joint commands to the motors.
-* DAMPING: the backend itself holds the motors in damping (kp = 0, kd > 0); ``write`` is ignored. Only ``close`` leaves
-  it. ``damp`` may be called from any state, never raises, and is what every fault path ends in.
+* ``open``: UNCONFIGURED -> INACTIVE, via ``on_configure`` (connect, start receiving state).
+* ``enable``: INACTIVE -> ACTIVE, via ``on_activate``, which may refuse with ``HalError`` (state stays INACTIVE).
+* ``write``: ACTIVE only, via ``on_write``; ignored in DAMPING; a non-finite command damps and raises ``HalError``.
+* ``damp``: INACTIVE / ACTIVE / DAMPING -> DAMPING via ``on_damp`` (before ``open`` and after ``close`` a no-op);
+  never raises. Only ``close`` leaves DAMPING:
+  there is no way back to ACTIVE, so a fault can never be undone by a later command.
+* ``close``: damp, then ``on_cleanup`` (disconnect, join threads), -> FINALIZED.
+
+Every other call in the wrong state raises ``HalStateError``. INACTIVE, ACTIVE and DAMPING can all ``read`` state.
 """
 
 from __future__ import annotations
@@ -117,28 +125,79 @@ class HardwareInterface(abc.ABC):
         """Name, joint names (description order) and state rate."""
 
     @abc.abstractmethod
-    def open(self) -> None:
-        """Connect and start receiving state (UNCONFIGURED -> INACTIVE)."""
-
-    @abc.abstractmethod
     def read(self) -> RobotState | None:
         """The latest state, or None when none has arrived yet. Never blocks for long."""
 
-    @abc.abstractmethod
-    def write(self, cmd: JointCommand) -> None:
-        """Send a joint command (ACTIVE only)."""
+    # ---- the lifecycle: final, owned here ----------------------------------------------------------------------------
+    def open(self) -> None:
+        """Connect and start receiving state (UNCONFIGURED -> INACTIVE)."""
+        self._require("open", Lifecycle.UNCONFIGURED)
+        self.on_configure()
+        self.lifecycle = Lifecycle.INACTIVE
 
-    @abc.abstractmethod
     def enable(self) -> None:
-        """Allow commands to reach the motors (INACTIVE -> ACTIVE); refuse with ``HalError`` when unsafe."""
+        """Allow commands to reach the motors (INACTIVE -> ACTIVE); ``HalError`` when the backend refuses."""
+        self._require("enable", Lifecycle.INACTIVE)
+        self.on_activate()
+        self.lifecycle = Lifecycle.ACTIVE
 
-    @abc.abstractmethod
+    def write(self, cmd: JointCommand) -> None:
+        """Send a joint command (ACTIVE only; ignored while DAMPING)."""
+        if self.lifecycle is Lifecycle.DAMPING:
+            return  # damping latches: only close() leaves it
+        if self.lifecycle is not Lifecycle.ACTIVE:
+            raise HalStateError(f"write() in state {self.lifecycle.value}: call enable() first")
+        if not cmd.is_finite():
+            self.damp()
+            raise HalError("non-finite joint command refused; motors damped")
+        self.on_write(cmd)
+
     def damp(self) -> None:
-        """Hold every motor in damping from any state. Must never raise."""
+        """Hold every motor in damping, from any state. Never raises: it is where every fault path ends. Before
+        ``open`` and after ``close`` nothing is connected, so there is nothing to damp and the state stays."""
+        if self.lifecycle in (Lifecycle.UNCONFIGURED, Lifecycle.FINALIZED):
+            return
+        try:
+            self.on_damp()
+        except Exception as e:  # noqa: BLE001  a failing link must not stop the caller's own shutdown
+            self.last_fault = self.last_fault or f"damp failed: {type(e).__name__}: {e}"
+        self.lifecycle = Lifecycle.DAMPING
 
-    @abc.abstractmethod
     def close(self) -> None:
         """Damp, disconnect and release resources (-> FINALIZED). Idempotent."""
+        if self.lifecycle is Lifecycle.FINALIZED:
+            return
+        self.damp()
+        try:
+            self.on_cleanup()
+        finally:
+            self.lifecycle = Lifecycle.FINALIZED
+
+    def _require(self, call: str, state: Lifecycle) -> None:
+        if self.lifecycle is not state:
+            raise HalStateError(f"{call}() in state {self.lifecycle.value} (needs {state.value})")
+
+    # ---- hooks: what a backend implements ----------------------------------------------------------------------------
+    # (not abstract: the Go2 and CAN backends still override the lifecycle calls themselves, with their own locks; see
+    # hal/README.md)
+    def on_configure(self) -> None:
+        """Connect and start receiving state; raise ``HalError`` when that is impossible."""
+        raise NotImplementedError
+
+    def on_activate(self) -> None:
+        """Checks before the motors take commands (a second controller, no fresh state); raise ``HalError`` to
+        refuse. Default: nothing to check."""
+
+    def on_write(self, cmd: JointCommand) -> None:
+        """Forward a finite command to the motors."""
+        raise NotImplementedError
+
+    def on_damp(self) -> None:
+        """Put every motor in damping (kp = 0, kd > 0) as far as the link allows; called in any state."""
+        raise NotImplementedError
+
+    def on_cleanup(self) -> None:
+        """Disconnect and release resources (after ``on_damp``). Default: nothing to release."""
 
     def __enter__(self) -> HardwareInterface:
         self.open()

@@ -25,7 +25,7 @@ import numpy as np
 
 from unilegs.binding import IMU_SENSORS, RobotBinding
 from unilegs.contract import pd_torque
-from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
+from unilegs.hal.base import HalError, HalInfo, HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.mjcf import HeightField, build_model, home_qpos, load_menagerie_model, load_mjcf_model
 from unilegs.robot import RobotDescription
 
@@ -172,52 +172,31 @@ class SimHal(HardwareInterface):
         with self._lock:
             return self.robot.heading_velocity()
 
-    # ---- lifecycle ----------------------------------------------------------------------------------------------
-    def open(self) -> None:
-        if self.lifecycle is not Lifecycle.UNCONFIGURED:
-            raise HalStateError(f"open() in state {self.lifecycle.value}")
+    # ---- lifecycle hooks (the transitions are HardwareInterface's) -------------------------------------------------
+    def on_configure(self) -> None:
         self._publish()
         if self.want_viewer:
             self._open_viewer()
-        self.lifecycle = Lifecycle.INACTIVE
         if self.realtime:
             self._t0 = time.monotonic() - self.robot.time
             self._thread = threading.Thread(target=self._physics_loop, name="unilegs-sim-physics", daemon=True)
             self._thread.start()
 
-    def enable(self) -> None:
-        if self.lifecycle is not Lifecycle.INACTIVE:
-            raise HalStateError(f"enable() in state {self.lifecycle.value}")
-        self.lifecycle = Lifecycle.ACTIVE
-
-    def write(self, cmd: JointCommand) -> None:
-        if self.lifecycle is Lifecycle.DAMPING:
-            return  # damping latches: only close() leaves it
-        if self.lifecycle is not Lifecycle.ACTIVE:
-            raise HalStateError(f"write() in state {self.lifecycle.value}: call enable() first")
-        if not cmd.is_finite():
-            self.damp()
-            raise HalError("non-finite joint command refused; motors damped")
+    def on_write(self, cmd: JointCommand) -> None:
         with self._lock:
             self.robot.command = cmd
             self._stats["commands"] += 1
 
-    def damp(self) -> None:
+    def on_damp(self) -> None:
         with self._lock:
             self.robot.command = JointCommand.damping(self.desc.num_joints, self.desc.damp_kd)
-        if self.lifecycle is not Lifecycle.FINALIZED:
-            self.lifecycle = Lifecycle.DAMPING
 
-    def close(self) -> None:
-        if self.lifecycle is Lifecycle.FINALIZED:
-            return
-        self.damp()
+    def on_cleanup(self) -> None:
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2.0)
         if self._viewer is not None:
             self._viewer.close()
-        self.lifecycle = Lifecycle.FINALIZED
 
     # ---- state ----------------------------------------------------------------------------------------------------
     def read(self) -> RobotState | None:
