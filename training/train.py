@@ -136,6 +136,9 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
         ckpt = latest_checkpoint(run_dir)
         if ckpt is None:
             raise FileNotFoundError(f"--resume: no model_*.pt in {run_dir}")
+        # rsl_rl's runner.load unpickles with weights_only=False: load the file as plain data first, so a crafted
+        # one is refused (pickle.UnpicklingError) before it can run anything
+        torch.load(ckpt, map_location="cpu", weights_only=True)
         runner.load(str(ckpt))
         runner.current_learning_iteration += 1  # rsl_rl stores the last finished iteration; continue after it
         print(f"resumed from {ckpt} (iteration {runner.current_learning_iteration})")

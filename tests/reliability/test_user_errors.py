@@ -339,3 +339,22 @@ def test_junk_checkpoint_is_one_line(teacher, tmp_path, capsys):
     assert export_cli.main([str(ckpt)] + (["--teacher"] if teacher else [])) == 2
     line = one_line_error(capsys, "unilegs-export: ")
     assert "refused" not in line and "checkpoint" in line, line
+
+
+def test_crafted_checkpoint_is_refused_on_resume(tmp_path):
+    """``unilegs-train teacher --resume`` hands the newest model_*.pt to rsl_rl's runner.load, which unpickles with
+    weights_only=False: the file is loaded as plain data first, so a crafted one is refused before it runs."""
+    import torch
+
+    from unilegs.training.presets import load_config, save_config
+    from unilegs.training.train import train
+
+    cfg = load_config("cpu")
+    cfg["robot"], cfg["seed"], cfg["run_name"] = "go2", 0, "abuse"
+    cfg["env"]["num_envs"] = 4
+    save_config(cfg, tmp_path / "config.toml")
+    marker = tmp_path / "pwned"
+    torch.save({"actor_state_dict": {}, "payload": _Payload(marker)}, tmp_path / "model_5.pt")
+    with pytest.raises(pickle.UnpicklingError):
+        train("go2", resume=True, out=tmp_path, iterations=1)
+    assert not marker.exists(), "the crafted checkpoint ran its code"
