@@ -112,8 +112,10 @@ def import_main(args) -> int:
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+    urdf = Path(args.model).suffix.lower() == ".urdf"  # --model runs MJCF files with a free joint, not a URDF
     print(f"unilegs-robot: wrote {out}: {desc.num_legs} legs, {desc.num_joints} joints, {desc.total_mass:.2f} kg, "
-          f"base height {desc.base_height:.3f} m; next: unilegs-robot check {out} --model {args.model}")
+          f"base height {desc.base_height:.3f} m; next: unilegs-robot check {out}"
+          + ("" if urdf else f" --model {args.model}"))
     return EXIT_OK
 
 

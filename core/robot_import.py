@@ -19,7 +19,7 @@ Read from the model, in the trunk frame with every joint at 0:
 * default pose: ``--pose`` (3 numbers: every leg, the abduction sign flipped on right legs; or 3 per leg), else the
   keyframe ``home`` (or the first keyframe);
 * action ranges: around the default pose, the spans of the training quadrupeds' (abduction +-0.5 beyond the legs'
-  defaults, thigh +-0.8, knee 0.9 flexing / 0.6 extending), inside the runtime's joint margin;
+  defaults, thigh +-0.8, knee 0.9 flexing / 0.6 extending), ``CLEAR`` inside the runtime's joint margin;
 * base height: measured, 5 s of PD with the stand gains on the file's own model (``unilegs.stand``).
 
 Not in an MJCF, so given by flags with stated defaults: velocity limit, policy and stand gains.
@@ -45,6 +45,9 @@ NOMINAL_MASS = 1e-3
 calf body takes it from the calf's mass."""
 ACTION_SPAN = ((0.5, 0.5), (0.8, 0.8), (0.9, 0.6))
 """(beyond the lowest default, beyond the highest) per joint position; the knee's pair is (flexing, extending)."""
+CLEAR = 0.005
+"""rad an action range keeps clear of the runtime's target bounds: an end exactly on a bound is clamped (and counted
+as a joint_range limit) by float rounding at every tick it is reached (the shipped A1 keeps 0.004)."""
 BENT_NOTE_RAD = math.radians(2.0)
 
 
@@ -332,6 +335,7 @@ class _Reader:
             if i == 2 and q[i] > 0:  # a knee that bends positive flexes upward
                 lo_w, hi_w = hi_w, lo_w
             t_lo, t_hi = target_bounds(np.array(ranges[k][0]), np.array(ranges[k][1]))
+            t_lo, t_hi = t_lo + CLEAR, t_hi - CLEAR
             lo, hi = max(min(same) - lo_w, float(t_lo)), min(max(same) + hi_w, float(t_hi))
             out[k] = [math.ceil(lo * 1e4 - 1e-6) / 1e4, math.floor(hi * 1e4 + 1e-6) / 1e4]  # 4 decimals, inside
         return out

@@ -171,3 +171,27 @@ class _nothing:
 
     def __exit__(self, *exc):
         return False
+
+
+def test_the_urdf_twin_imports_to_the_same_robot(tmp_path, capsys):
+    """URDF through MuJoCo's own parser (a free joint added to the root link): the MJCF's kinematics and masses;
+    the stand differs by the MJCF's armature (URDF has none), within 5 mm."""
+    mjcf = load_robot(_import(tmp_path, MINI))
+    urdf_out = tmp_path / "urdf.toml"
+    assert main(["import", str(MINI.with_suffix(".urdf")), "-o", str(urdf_out), "--pose",
+                 "0.1,0.8,-1.5,-0.1,0.8,-1.5,0.1,1.0,-1.5,-0.1,1.0,-1.5"]) == 0  # the MJCF keyframe
+    assert "free joint was added" in capsys.readouterr().err
+    urdf = load_robot(urdf_out)
+    assert urdf.joint_names == mjcf.joint_names
+    for a, b in zip(urdf.legs, mjcf.legs, strict=True):
+        for f in ("origin", "hip_to_thigh"):
+            np.testing.assert_allclose(getattr(a, f), getattr(b, f), atol=1e-9)
+        for f in ("thigh_length", "calf_length", "foot_radius", "hip_mass", "thigh_mass", "calf_mass", "foot_mass"):
+            assert getattr(a, f) == pytest.approx(getattr(b, f), abs=1e-9), f
+    for a, b in zip(urdf.joints, mjcf.joints, strict=True):
+        assert (a.axis, a.lower, a.upper, a.torque_limit, a.default, a.damping, a.frictionloss) == (
+            b.axis, b.lower, b.upper, b.torque_limit, b.default, b.damping, b.frictionloss)
+        assert a.armature == 0.0 and b.armature == pytest.approx(0.01)
+    assert urdf.total_mass == pytest.approx(mjcf.total_mass, abs=1e-9)
+    np.testing.assert_allclose(urdf.trunk_inertia, mjcf.trunk_inertia, atol=1e-9)
+    assert urdf.base_height == pytest.approx(mjcf.base_height, abs=5e-3)
