@@ -2,8 +2,9 @@
 
 The model comes from the robot description (``unilegs.mjcf.build_model``), from MuJoCo Menagerie
 (``model="menagerie"``) or from any MJCF file (``model="path/to/robot.xml"``, a robot or a scene), joints mapped by
-name; a file's own joint dynamics are kept, its actuators replaced by our torque motors (``unilegs.mjcf.load_mjcf_spec``). Like a motor driver, the latest ``JointCommand`` is applied as PD at
-every physics step (200 Hz), not once per policy tick.
+name; a file's own joint dynamics are kept, its actuators replaced by our torque motors (``unilegs.mjcf.load_mjcf_spec``).
+Like a motor driver, the latest ``JointCommand`` is applied as PD at every physics step (200 Hz), not once per policy
+tick.
 
 Two clocks:
 
@@ -122,6 +123,8 @@ class SimFaults:
 
 class SimClock:
     """Lockstep clock: sleeping advances the simulation, so time is simulated time."""
+
+    simulated = True
 
     def __init__(self, hal: SimHal) -> None:
         self.hal = hal

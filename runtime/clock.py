@@ -13,6 +13,8 @@ class RealClock:
     ``spin_s`` (default 2 ms) keeps the core awake across the deadline; it costs 10 % of one core at 50 Hz.
     """
 
+    simulated = False
+
     def __init__(self, spin_s: float = 2e-3) -> None:
         self.spin_s = spin_s
 

@@ -21,6 +21,7 @@ import enum
 import gc
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +30,7 @@ from unilegs.checks import number
 from unilegs.layout import LayoutActionMapping, LayoutObservation, native_layout
 from unilegs.hal.base import HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.robot import RobotDescription
+from unilegs.runtime.interfaces import Clock, LinVelSource, Operator, Policy, Rehearsable, SelfDescribing
 from unilegs.runtime.operator import DAMP, QUIT, STAND, WALK, FixedCommand, OperatorInput
 from unilegs.runtime.safety import Fault, SafetyConfig, SafetyFilter
 from unilegs.runtime.telemetry import McapRecorder, RunStats, hal_record
@@ -97,9 +99,10 @@ class StartupError(RuntimeError):
 class ControlLoop:
     """Runs one robot with one (optional) policy through a HAL."""
 
-    def __init__(self, hal: HardwareInterface, desc: RobotDescription, policy=None, operator=None, clock=None,
-                 config: LoopConfig | None = None, recorder: McapRecorder | None = None, log=print,
-                 lin_vel_source=None) -> None:
+    def __init__(self, hal: HardwareInterface, desc: RobotDescription, policy: Policy | None = None,
+                 operator: Operator | None = None, clock: Clock | None = None, config: LoopConfig | None = None,
+                 recorder: McapRecorder | None = None, log: Callable[[str], None] = print,
+                 lin_vel_source: LinVelSource | None = None) -> None:
         from unilegs.runtime.clock import RealClock
 
         self.hal, self.desc, self.policy = hal, desc, policy
@@ -108,7 +111,7 @@ class ControlLoop:
         self.cfg = config or LoopConfig()
         self.recorder, self.log = recorder, log
         # what the policy reads and how its actions map: its file's layout, or our contract (a stand-only run too)
-        self.policy_layout = getattr(policy, "layout", None) or native_layout(desc)
+        self.policy_layout = policy.layout if isinstance(policy, SelfDescribing) else native_layout(desc)
         rate = self.cfg.rate_hz or (self.policy_layout.control_hz if policy is not None else desc.control_hz)
         self.period = 1.0 / float(rate)
         self.safety = SafetyFilter(desc, self.cfg.safety)
@@ -128,6 +131,7 @@ class ControlLoop:
         self._stand_from: np.ndarray | None = None
         self._prev_target: np.ndarray | None = None
         self._prev_action = np.zeros(desc.num_joints)
+        self._told_no_policy = False
         self._last_seq, self._last_fresh = -1, 0.0
         self._quit = False
         self._limit_logged: dict[str, float] = {}
@@ -171,7 +175,7 @@ class ControlLoop:
         t_end = time.monotonic() + self.cfg.startup_timeout_s
         state = self.hal.read()
         while state is None and time.monotonic() < t_end:
-            if hasattr(self.clock, "hal"):  # lockstep: time only moves when we advance it
+            if self.clock.simulated:  # lockstep: time only moves when we advance it
                 self.clock.sleep_until(self.clock.now() + 0.005)
             else:
                 time.sleep(0.005)
@@ -274,8 +278,10 @@ class ControlLoop:
         It costs one extra inference per tick. Only a policy with a ``warm`` method (one that promises to hold no
         state) is rehearsed.
         """
-        warm, state = getattr(self.policy, "warm", None), self._walk_state
-        if warm is None:
+        if not isinstance(self.policy, Rehearsable):
+            return
+        warm, state = self.policy.warm, self._walk_state
+        if state is None:
             return
         try:
             self.safety.check_state(state, check_tilt=True)
@@ -339,7 +345,8 @@ class ControlLoop:
 
     def _start_walk(self, now: float, state: RobotState | None) -> None:
         if self.policy is None:
-            if "no policy" not in " ".join(self.stats.notes):
+            if not self._told_no_policy:
+                self._told_no_policy = True
                 self.stats.notes.append("walk requested but no policy is loaded: holding the stand")
                 self.log("unilegs: no policy loaded (pass --policy FILE.onnx); holding the stand")
             return
@@ -374,7 +381,8 @@ class ControlLoop:
                                 tau_ff=zeros.copy()), None
         if self.mode is Mode.STAND:
             alpha = min(1.0, (now - self._mode_since) / self.cfg.stand_s)
-            target = (1 - alpha) * self._stand_from + alpha * self.desc.default_pose
+            start = state.q if self._stand_from is None else self._stand_from  # set on entering STAND
+            target = (1 - alpha) * start + alpha * self.desc.default_pose
             kp, kd = np.full(n, self.desc.stand_kp), np.full(n, self.desc.stand_kd)
         else:  # WALK
             self._walk_state = state  # what the next rehearsal works on
@@ -384,6 +392,9 @@ class ControlLoop:
                 self._walk_started = True
             else:
                 self.history.push(frame[None])
+            if self.policy is None:  # _start_walk never enters WALK without one; a fault, not a crash, if it did
+                self.trigger_fault(Fault("no_policy", "WALK without a policy"), now)
+                return JointCommand.damping(n, self.desc.damp_kd), None
             action = np.asarray(self.policy(self.history.flat()[0]), dtype=np.float64)
             if not np.all(np.isfinite(action)):
                 self.trigger_fault(Fault("nan_policy", "policy output is not finite"), now)

@@ -50,7 +50,8 @@ def parse_cmd(text: str) -> tuple[float, float, float]:
         values = ()
     if len(values) != 3 or not all(np.isfinite(values)):
         raise ValueError(f"--cmd takes three numbers vx,vy,wz (m/s, m/s, rad/s), got {text!r}")
-    return values  # type: ignore[return-value]
+    vx, vy, wz = values
+    return vx, vy, wz
 
 
 class StreamedCommand:

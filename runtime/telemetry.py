@@ -66,7 +66,7 @@ class McapRecorder:
         ids = {}
         for topic, schema in (("/unilegs/tick", TICK_SCHEMA), ("/unilegs/event", EVENT_SCHEMA),
                               ("/unilegs/hal", HAL_SCHEMA)):
-            sid = self._writer.register_schema(name=schema["title"], encoding="jsonschema",
+            sid = self._writer.register_schema(name=str(schema["title"]), encoding="jsonschema",
                                                data=json.dumps(schema).encode())
             ids[topic] = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
         self._ids = ids
@@ -123,7 +123,8 @@ class McapRecorder:
 
 def hal_record(counters: dict) -> dict:
     """``{"counters": {name: number}, "last_fault": str}`` from a HAL's ``stats`` dict."""
-    out, last = {}, ""
+    out: dict[str, float] = {}
+    last = ""
     for k, v in counters.items():
         if isinstance(v, bool):
             out[k] = int(v)
