@@ -1,6 +1,7 @@
 """Write a policy as one self-describing ONNX file, and check it against torch.
 
-Recipe (see shared/reference/prior-art-export-style.md for why each setting): the dynamo exporter, opset 18, an
+Recipe (torch's ``torch.onnx.export(..., dynamo=True)`` documentation; rsl_rl and Isaac Lab export the same way): the
+dynamo exporter, opset 18, an
 example batch of 2 (a batch-1 example silently specialises attention to batch 1), a dynamic batch dimension, weights
 inside the file (``external_data=False``: one file to deploy), input ``obs`` and output ``actions``. The contract
 (``unilegs.contract.contract_metadata``) and provenance go into ``metadata_props`` as JSON strings. Parity is checked

@@ -8,9 +8,9 @@ import time
 class RealClock:
     """Monotonic time; ``sleep_until`` sleeps to just before the deadline, then spins the last stretch.
 
-    ``time.sleep`` alone overshoots by 0.1 ms typically and, on a virtual machine whose idle vCPU is descheduled, by
-    tens of ms at p99 (measured here: a bare 50 Hz sleep loop had p99 lateness of 14-42 ms). Spinning the final
-    ``spin_s`` (default 2 ms) keeps the core awake across the deadline; it costs 10 % of one core at 50 Hz.
+    ``time.sleep`` alone overshoots a little typically and, on a virtual machine whose idle vCPU is descheduled, by
+    tens of ms at p99 (the runtime benchmark's empty-loop row shows a machine's own figure). Spinning the final
+    ``spin_s`` (default 2 ms) keeps the core awake across the deadline; at 50 Hz that is 10 % of one core.
     """
 
     simulated = False

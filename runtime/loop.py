@@ -272,8 +272,8 @@ class ControlLoop:
     def _rehearse(self) -> None:
         """Run the WALK tick's arithmetic on the last tick's state and discard every result; changes no loop state.
 
-        Why: between two ticks the loop's code and data leave the CPU caches (on this project's VM a tick ran 4-5x
-        slower in real time than back to back: MLP 0.52 vs 0.11 ms p50). Touching the same path just before the
+        Why: between two ticks the loop's code and data leave the CPU caches, and a tick in real time runs several
+        times slower than back to back (figures: README, "Runtime benchmark"). Touching the same path just before the
         deadline brings them back, so the tick that follows is faster (``benchmarks/bench_runtime.py --warm-ms 0,2``).
         It costs one extra inference per tick. Only a policy with a ``warm`` method (one that promises to hold no
         state) is rehearsed.

@@ -62,23 +62,16 @@ class StreamedCommand:
         self._lock = threading.Lock()
         self._velocity = np.zeros(3)
         self._stamp: float | None = None
-        self._events: queue.SimpleQueue[str] = queue.SimpleQueue()
 
     def set(self, velocity: np.ndarray, stamp: float) -> None:
         with self._lock:
             self._velocity, self._stamp = np.asarray(velocity, dtype=np.float64), stamp
 
-    def push_event(self, event: str) -> None:
-        self._events.put(event)
-
     def poll(self, now: float) -> OperatorInput:
         with self._lock:
             velocity, stamp = self._velocity.copy(), self._stamp
         timed_out = stamp is None or now - stamp > self.timeout_s
-        events = []
-        while not self._events.empty():
-            events.append(self._events.get())
-        return OperatorInput(velocity=np.zeros(3) if timed_out else velocity, events=events,
+        return OperatorInput(velocity=np.zeros(3) if timed_out else velocity, events=[],
                              command_timed_out=timed_out and stamp is not None)
 
     def close(self) -> None:

@@ -147,7 +147,7 @@ def _jsonable(x: object) -> object:
 
 class Samples:
     """A run's timing samples in bounded memory: the last ``capacity`` values (a preallocated ring), and the count and
-    maximum of all of them. Why: a list per tick grew RSS ~12 MB/hour. 65,536 samples are 22 minutes at 50 Hz, so
+    maximum of all of them. Why: a list per tick grows without bound on a long run. 65,536 samples are 22 minutes at 50 Hz, so
     percentiles cover the whole of any shorter run and the most recent 22 minutes of a longer one (the summary says
     which). ``len`` is the count of every sample; indexing and slicing address the retained ones, oldest first."""
 
