@@ -138,7 +138,8 @@ def check_main(args) -> int:
 
         model = load_mjcf_model(args.model, desc)
     print(f"{desc.name}: {desc.num_legs} legs, {desc.num_joints} joints, {desc.total_mass:.2f} kg, base height "
-          f"{desc.base_height:.3f} m, kp {desc.kp:g} / kd {desc.kd:g}, stand kp {desc.stand_kp:g} / kd {desc.stand_kd:g}")
+          f"{desc.base_height:.3f} m, kp {desc.kp:g} / kd {desc.kd:g}, stand kp {desc.stand_kp:g} / "
+          f"kd {desc.stand_kd:g}")
     look = margins(desc)
     look += stands(desc, model, args.model)
     print("nothing to look at" if not look else f"{look} thing(s) to look at (LOOK above)")

@@ -114,7 +114,8 @@ class _Reader:
 
     def legs(self) -> list[list[int]]:
         """Per leg, its 3 hinge joints proximal to distal, legs in the model's order."""
-        m, groups = self.m, {}
+        m = self.m
+        groups: dict[int, list[int]] = {}
         for j in range(1, m.njnt):
             b = int(m.jnt_bodyid[j])
             while m.body_parentid[b] != self.trunk:
@@ -125,7 +126,8 @@ class _Reader:
         legs = []
         for root, js in groups.items():
             names = [m.joint(j).name for j in js]
-            chain = all(int(m.jnt_bodyid[b]) in self.subtree(int(m.jnt_bodyid[a])) for a, b in zip(js, js[1:]))
+            chain = all(int(m.jnt_bodyid[b]) in self.subtree(int(m.jnt_bodyid[a]))
+                        for a, b in zip(js, js[1:], strict=False))
             if len(js) != 3 or not chain:
                 raise DescriptionError(f"{self.where}: the limb at body {m.body(root).name!r} has joints {names}; "
                                        "each leg must be a chain of exactly 3 hinge joints (abduction, thigh, knee)")
@@ -177,7 +179,7 @@ class _Reader:
         if abs(float(u[1] @ u[2])) < 0.999:
             raise DescriptionError(f"{self.where}: joints {m.joint(js[1]).name} and {m.joint(js[2]).name} are not "
                                    "parallel; the description's leg has parallel thigh and knee axes")
-        for link, what in zip(links, ("thigh", "calf")):
+        for link, what in zip(links, ("thigh", "calf"), strict=True):
             bend = math.acos(float(np.clip(-link[2] / max(np.linalg.norm(link), 1e-9), -1, 1)))
             if bend > BENT_NOTE_RAD:
                 self.note(f"{self.where}: {m.joint(js[0]).name}'s leg: the {what} is {math.degrees(bend):.1f} deg "
@@ -204,10 +206,12 @@ class _Reader:
     def foot(self, knee: int) -> int:
         m = self.m
         below = self.subtree(int(m.jnt_bodyid[knee]))
-        spheres = [g for g in range(m.ngeom) if m.geom_bodyid[g] in below and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+        sphere = mujoco.mjtGeom.mjGEOM_SPHERE
+        spheres = [g for g in range(m.ngeom) if m.geom_bodyid[g] in below and m.geom_type[g] == sphere
                    and (m.geom_contype[g] or m.geom_conaffinity[g])]
         if not spheres:
-            raise DescriptionError(f"{self.where}: no colliding sphere geom (the foot) below joint {m.joint(knee).name}")
+            raise DescriptionError(f"{self.where}: no colliding sphere geom (the foot) below joint "
+                                   f"{m.joint(knee).name}")
         return max(spheres, key=lambda g: float(np.linalg.norm(self.d.geom_xpos[g] - self.d.xanchor[knee])))
 
     def mass(self, bodies: set[int]) -> float:
@@ -240,7 +244,8 @@ class _Reader:
 
     def trunk_size(self, bodies: list[int]) -> np.ndarray:
         m, d = self.m, self.d
-        geoms = [g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        geoms = [g for g in range(m.ngeom)
+                 if m.geom_bodyid[g] in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])]
         boxes = [g for g in geoms if m.geom_bodyid[g] == self.trunk and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
         if boxes:
             return 2 * m.geom_size[max(boxes, key=lambda g: float(np.prod(m.geom_size[g])))]
@@ -252,8 +257,7 @@ class _Reader:
             rot = d.geom_xmat[g].reshape(3, 3)
             for s in np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).T.reshape(-1, 3):
                 pts.append(self.local(d.geom_xpos[g] + rot @ (c + s * h)))
-        pts = np.array(pts)
-        return 2 * np.max(np.abs(pts), axis=0)  # the description's box is centred on the trunk origin
+        return 2 * np.max(np.abs(np.array(pts)), axis=0)  # the description's box is centred on the trunk origin
 
     def range(self, j: int) -> list[float]:
         if not self.m.jnt_limited[j]:
@@ -268,13 +272,12 @@ class _Reader:
         if np.max(np.abs(axes - axes[0])) > 1e-6:
             raise DescriptionError(f"{self.where}: joints {[m.joint(j).name for j in js]} have different axes "
                                    f"{axes.round(4).tolist()}; the description takes one axis per joint kind")
-        limits = [self.torque(j) for j in js]
-        if any(t is None for t in limits):
-            if torque_limit is None:
-                missing = [m.joint(j).name for j, t in zip(js, limits) if t is None]
-                raise DescriptionError(f"{self.where}: no torque limit for {', '.join(missing)} (no actuator force "
-                                       "range in the model): give --torque-limit N_M")
-            limits = [torque_limit if t is None else t for t in limits]
+        found = [self.torque(j) for j in js]
+        missing = [m.joint(j).name for j, t in zip(js, found, strict=True) if t is None]
+        if missing and torque_limit is None:
+            raise DescriptionError(f"{self.where}: no torque limit for {', '.join(missing)} (no actuator force "
+                                   "range in the model): give --torque-limit N_M")
+        limits = [float(torque_limit if t is None else t) for t in found]
         if max(limits) - min(limits) > 1e-9:
             self.note(f"{self.where}: torque limits of {[m.joint(j).name for j in js]} differ ({limits}); the lowest "
                       "is used for all")
@@ -299,7 +302,8 @@ class _Reader:
                 return float(np.max(np.abs(m.actuator_forcerange[a])))
             motor = m.actuator_biastype[a] == mujoco.mjtBias.mjBIAS_NONE and m.actuator_gaintype[a] == 0
             if motor and m.actuator_ctrllimited[a]:
-                return float(np.max(np.abs(m.actuator_ctrlrange[a])) * abs(m.actuator_gear[a, 0]) * m.actuator_gainprm[a, 0])
+                gain = abs(m.actuator_gear[a, 0]) * m.actuator_gainprm[a, 0]
+                return float(np.max(np.abs(m.actuator_ctrlrange[a])) * gain)
         if m.jnt_actfrclimited[j]:
             return float(np.max(np.abs(m.jnt_actfrcrange[j])))
         return None
@@ -319,8 +323,8 @@ class _Reader:
         keys = [k for k in range(m.nkey) if m.key(k).name == "home"] or [0]
         qpos = m.key_qpos[keys[0]]
         out = [np.array([qpos[m.jnt_qposadr[j]] for j in js]) for js in legs]
-        for js, q in zip(legs, out):
-            for j, v in zip(js, q):
+        for js, q in zip(legs, out, strict=True):
+            for j, v in zip(js, q, strict=True):
                 lo, hi = m.jnt_range[j]
                 if m.jnt_limited[j] and not lo <= v <= hi:
                     raise DescriptionError(f"{self.where}: keyframe {m.key(keys[0]).name or 0}: {m.joint(j).name} = "
@@ -344,11 +348,11 @@ class _Reader:
         """Kinematic estimate (the feet's lowest point at the default pose), replaced by the measured stand."""
         d = mujoco.MjData(self.m)
         d.qpos[:] = self.d.qpos
-        for js, q in zip(legs, defaults):
-            for j, v in zip(js, q):
+        for js, q in zip(legs, defaults, strict=True):
+            for j, v in zip(js, q, strict=True):
                 d.qpos[self.m.jnt_qposadr[j]] = v
         mujoco.mj_kinematics(self.m, d)
-        low = min(float(d.geom_xpos[self.foot(js[2])][2]) - g["foot_radius"] for js, g in zip(legs, geo))
+        low = min(float(d.geom_xpos[self.foot(js[2])][2]) - g["foot_radius"] for js, g in zip(legs, geo, strict=True))
         return max(-low, 0.05)
 
 
@@ -360,7 +364,7 @@ def name_pattern(names: list[list[str]], where: str) -> tuple[str, list[str], li
                             "<leg>_<kind>[_suffix] (e.g. FR_hip_joint); rename them in the model")
     if len(width) != 1:
         raise fail
-    role = []
+    role: list[str | None] = []
     for p in range(width.pop()):
         v = [[t[p] for t in leg] for leg in toks]
         by_leg = all(len(set(row)) == 1 for row in v)
@@ -373,12 +377,12 @@ def name_pattern(names: list[list[str]], where: str) -> tuple[str, list[str], li
         if idx != list(range(idx[0], idx[-1] + 1)):
             raise fail
     parts, seen = [], set()
-    for p, r in enumerate(role):
-        if r == "const":
+    for p, what in enumerate(role):
+        if what == "const":
             parts.append(toks[0][0][p].replace("{", "{{").replace("}", "}}"))
-        elif r not in seen:
-            seen.add(r)
-            parts.append("{leg}" if r == "leg" else "{joint}")
+        elif what not in seen:
+            seen.add(what)
+            parts.append("{leg}" if what == "leg" else "{joint}")
     li = [i for i, x in enumerate(role) if x == "leg"]
     ki = [i for i, x in enumerate(role) if x == "kind"]
     legs = ["_".join(leg[0][i] for i in li) for leg in toks]

@@ -15,8 +15,8 @@ class AchievedVelocity:
 
     def __init__(self, hal, inner=None) -> None:
         self.hal, self.inner = hal, inner
-        self.cmd: list[tuple[float, float, float]] = []
-        self.got: list[tuple[float, float, float]] = []
+        self.cmd: list[tuple[float, ...]] = []
+        self.got: list[tuple[float, ...]] = []
 
     def tick(self, t: float, record: dict) -> None:
         if self.inner is not None:
