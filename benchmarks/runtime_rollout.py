@@ -15,10 +15,11 @@ speed along where the robot points, whatever it turned; the lowest trunk height 
 from __future__ import annotations
 
 import argparse
+import sys
 
 import numpy as np
 
-from unilegs.hal.sim import SimHal
+from unilegs.hal.sim import SimHal, SimRobot
 from unilegs.robot import load_robot
 from unilegs.runtime.loop import ControlLoop, LoopConfig
 from unilegs.runtime.operator import FixedCommand
@@ -67,8 +68,13 @@ def main() -> None:
     ap.add_argument("--realtime", action="store_true", help="physics in its own thread in real time, as unilegs-run "
                                                              "runs it (default: lockstep, deterministic)")
     args = ap.parse_args()
-    desc = load_robot(args.robot)
-    policy = OnnxPolicy.load(args.policy, desc)
+    try:  # a bad robot, policy or model file: one line, exit 2, before any run (the model is built once to check)
+        desc = load_robot(args.robot)
+        policy = OnnxPolicy.load(args.policy, desc)
+        SimRobot(desc, args.model)
+    except ValueError as e:  # DescriptionError and ContractError are ValueErrors
+        print(f"runtime_rollout: {e}", file=sys.stderr)
+        sys.exit(2)
     pre = (0.0, 0.02, 0.0) if args.from_spawn else (1.0, 2.0, 0.5)
     print(f"{args.policy} on {desc.name}, {'from spawn' if args.from_spawn else 'after PASSIVE + STAND'}")
     commands = [tuple(float(v) for v in c.split(",")) for c in args.cmd] if args.cmd else COMMANDS

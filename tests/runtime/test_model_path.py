@@ -140,3 +140,23 @@ def test_unilegs_run_sim_prints_achieved_against_commanded_velocity(capsys):
     assert "commanded vx +0.50 vy +0.00" in line[0]
     vx = float(line[0].split("achieved vx ")[1].split()[0])
     assert 0.3 < vx < 0.9, line[0]  # README: 0.59-0.60 m/s over 10 s; the first seconds of WALK accelerate
+
+
+@pytest.mark.skipif(not menagerie_available(), reason="MENAGERIE_ROOT not set")
+def test_the_go2_emulator_takes_a_model_file():
+    from unilegs.hal.go2.emulator import Go2Emulator
+
+    emu = Go2Emulator(load_robot("go2"), _go2_scene())  # nothing is served before start()
+    np.testing.assert_array_equal(emu.robot.model.dof_damping[emu.robot.vadr], np.full(12, 2.0))
+
+
+def test_the_rollout_benchmark_refuses_a_bad_model_file_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[2]
+    r = subprocess.run([sys.executable, str(root / "benchmarks" / "runtime_rollout.py"),
+                        str(root / "configs" / "policies" / "student_go2.onnx"), "--model", str(tmp_path / "nope.xml")],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [f"runtime_rollout: model file not found: "
+                                                                     f"{tmp_path / 'nope.xml'}"], r.stderr
