@@ -16,7 +16,7 @@ keeps transitions in the framework; a backend implements hooks and never checks 
 * ``damp``: INACTIVE / ACTIVE / DAMPING -> DAMPING via ``on_damp`` (before ``open`` and after ``close`` a no-op);
   never raises. Only ``close`` leaves DAMPING:
   there is no way back to ACTIVE, so a fault can never be undone by a later command.
-* ``close``: damp, then ``on_cleanup`` (disconnect, join threads), -> FINALIZED.
+* ``close``: damp (if ever enabled), then ``on_cleanup`` (disconnect, join threads), -> FINALIZED.
 
 Every other call in the wrong state raises ``HalStateError``. INACTIVE, ACTIVE and DAMPING can all ``read`` state.
 """
@@ -24,7 +24,9 @@ Every other call in the wrong state raises ``HalStateError``. INACTIVE, ACTIVE a
 from __future__ import annotations
 
 import abc
+import contextlib
 import enum
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -116,6 +118,8 @@ class HardwareInterface(abc.ABC):
     lifecycle: Lifecycle = Lifecycle.UNCONFIGURED
     last_fault: str | None = None
     """Why the backend damped on its own (its link watchdog, a motor error), for the runtime's fault report."""
+    close_damp_s: float = 0.0
+    """How long ``close`` holds damping before ``on_cleanup`` disconnects (robot links: their republish period x N)."""
     last_fault_t: float | None = None
     """When (``time.monotonic()``) it did, so a test or log can tell the backend's detection from the loop's."""
 
@@ -139,7 +143,10 @@ class HardwareInterface(abc.ABC):
         """Allow commands to reach the motors (INACTIVE -> ACTIVE); ``HalError`` when the backend refuses."""
         self._require("enable", Lifecycle.INACTIVE)
         self.on_activate()
-        self.lifecycle = Lifecycle.ACTIVE
+        with self._lifecycle_guard():
+            if self.lifecycle is not Lifecycle.INACTIVE:  # a watchdog damped while on_activate ran: stay damped
+                raise HalError(f"the backend went to {self.lifecycle.value} while enabling; motors not enabled")
+            self.lifecycle = Lifecycle.ACTIVE
 
     def write(self, cmd: JointCommand) -> None:
         """Send a joint command (ACTIVE only; ignored while DAMPING)."""
@@ -148,8 +155,9 @@ class HardwareInterface(abc.ABC):
         if self.lifecycle is not Lifecycle.ACTIVE:
             raise HalStateError(f"write() in state {self.lifecycle.value}: call enable() first")
         if not cmd.is_finite():
+            self.last_fault, self.last_fault_t = "write() got a non-finite command", time.monotonic()
             self.damp()
-            raise HalError("non-finite joint command refused; motors damped")
+            raise HalError("refused a non-finite command; the HAL is now damping")
         self.on_write(cmd)
 
     def damp(self) -> None:
@@ -158,43 +166,54 @@ class HardwareInterface(abc.ABC):
         if self.lifecycle in (Lifecycle.UNCONFIGURED, Lifecycle.FINALIZED):
             return
         try:
-            self.on_damp()
+            with self._lifecycle_guard():
+                try:
+                    self.on_damp()
+                finally:
+                    self.lifecycle = Lifecycle.DAMPING
         except Exception as e:  # noqa: BLE001  a failing link must not stop the caller's own shutdown
             self.last_fault = self.last_fault or f"damp failed: {type(e).__name__}: {e}"
-        self.lifecycle = Lifecycle.DAMPING
+            self.last_fault_t = self.last_fault_t or time.monotonic()
 
     def close(self) -> None:
-        """Damp, disconnect and release resources (-> FINALIZED). Idempotent."""
+        """Damp the motors if they were ever enabled, disconnect, release resources (-> FINALIZED). Idempotent."""
         if self.lifecycle is Lifecycle.FINALIZED:
             return
-        self.damp()
+        if self.lifecycle in (Lifecycle.ACTIVE, Lifecycle.DAMPING):
+            self.damp()
+            # a robot link keeps sending the damping frame meanwhile, so the motors hold it before the link goes
+            time.sleep(self.close_damp_s)
         try:
             self.on_cleanup()
         finally:
             self.lifecycle = Lifecycle.FINALIZED
+
+    def _lifecycle_guard(self) -> contextlib.AbstractContextManager[object]:
+        """The lock transitions happen under. A backend whose own threads read ``lifecycle`` (a republish loop, a
+        watchdog) returns its reentrant lock, so they never act on a half-done transition. Default: none."""
+        return contextlib.nullcontext()
 
     def _require(self, call: str, state: Lifecycle) -> None:
         if self.lifecycle is not state:
             raise HalStateError(f"{call}() in state {self.lifecycle.value} (needs {state.value})")
 
     # ---- hooks: what a backend implements ----------------------------------------------------------------------------
-    # (not abstract: the Go2 and CAN backends still override the lifecycle calls themselves, with their own locks; see
-    # hal/README.md)
+    @abc.abstractmethod
     def on_configure(self) -> None:
         """Connect and start receiving state; raise ``HalError`` when that is impossible."""
-        raise NotImplementedError
 
     def on_activate(self) -> None:
         """Checks before the motors take commands (a second controller, no fresh state); raise ``HalError`` to
         refuse. Default: nothing to check."""
 
+    @abc.abstractmethod
     def on_write(self, cmd: JointCommand) -> None:
-        """Forward a finite command to the motors."""
-        raise NotImplementedError
+        """Forward a finite command to the motors (the backend may still refuse its shape or its gains)."""
 
+    @abc.abstractmethod
     def on_damp(self) -> None:
-        """Put every motor in damping (kp = 0, kd > 0) as far as the link allows; called in any state."""
-        raise NotImplementedError
+        """Put every motor in damping (kp = 0, kd > 0) as far as the link allows (INACTIVE, ACTIVE or DAMPING;
+        ``lifecycle`` still holds the state it is called in)."""
 
     def on_cleanup(self) -> None:
         """Disconnect and release resources (after ``on_damp``). Default: nothing to release."""

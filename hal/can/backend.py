@@ -29,6 +29,7 @@ Design decisions, and why:
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -37,7 +38,7 @@ import can
 import numpy as np
 
 from unilegs.checks import number, unknown_keys
-from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
+from unilegs.hal.base import HalError, HalInfo, HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.hal.can.mit import (
     AK_ERRORS,
     ENTER_MOTOR_MODE,
@@ -141,7 +142,7 @@ class CanHal(HardwareInterface):
         self._sweep_t = 0.0
         self._seq = 0
         self._stats: dict = {"replies": 0, "sent": 0, "send_errors": 0, "faults": [], "stale": []}
-        self._send_lock = threading.Lock()  # target frames and every send
+        self._send_lock = threading.RLock()  # target frames, every send and the lifecycle transitions
         self._frames: list[bytes] = [EXIT_MOTOR_MODE] * n
         self._last_send = 0.0
         self._bus: can.BusABC | None = None
@@ -166,9 +167,11 @@ class CanHal(HardwareInterface):
         with self._lock:
             return {**self._stats, "faults": list(self._stats["faults"]), "stale": list(self._stats["stale"])}
 
-    def open(self) -> None:
-        if self.lifecycle is not Lifecycle.UNCONFIGURED:
-            raise HalStateError(f"open() needs UNCONFIGURED, the HAL is {self.lifecycle.value}")
+    # ---- lifecycle hooks (the transitions, their guards and the latched DAMP are HardwareInterface's) ----------------
+    def _lifecycle_guard(self) -> contextlib.AbstractContextManager[object]:
+        return self._send_lock  # the sender thread reads lifecycle and frames together under it
+
+    def on_configure(self) -> None:
         try:
             self._bus = can.Bus(channel=self.channel, interface=self.interface, **self.bus_kwargs)
         except Exception as e:
@@ -189,7 +192,6 @@ class CanHal(HardwareInterface):
         self._stop.clear()
         self._thread = threading.Thread(target=self._loop, name="can-mit", daemon=True)
         self._thread.start()
-        self.lifecycle = Lifecycle.INACTIVE
 
     def read(self) -> RobotState | None:
         with self._lock:
@@ -204,23 +206,16 @@ class CanHal(HardwareInterface):
         return RobotState(timestamp=t, q=d * p + self.offset, dq=d * v, tau_est=d * tau,
                           quat=quat, gyro=gyro, accel=accel, foot_contact=None, seq=seq)  # fmt: skip
 
-    def enable(self) -> None:
-        if self.lifecycle is not Lifecycle.INACTIVE:
-            raise HalStateError(f"enable() needs INACTIVE, the HAL is {self.lifecycle.value}")
+    def on_activate(self) -> None:
         stale = self.stats["stale"]
         if stale:
             raise HalError(f"refusing to enable: motors not replying {stale}")
-        with self._send_lock:
+        with self._send_lock:  # motor mode, holding damping; the base class makes it ACTIVE under the same lock
             self._send_frames([ENTER_MOTOR_MODE] * len(self.ids))
             self._set_damping()
-            self.lifecycle = Lifecycle.ACTIVE
             self._send_all()
 
-    def write(self, cmd: JointCommand) -> None:
-        if self.lifecycle is Lifecycle.DAMPING:
-            return
-        if self.lifecycle is not Lifecycle.ACTIVE:
-            raise HalStateError(f"write() needs ACTIVE, the HAL is {self.lifecycle.value}")
+    def on_write(self, cmd: JointCommand) -> None:
         n = len(self.ids)
         if any(np.shape(a) != (n,) for a in (cmd.q, cmd.dq, cmd.kp, cmd.kd, cmd.tau_ff)):
             raise HalError(f"JointCommand fields must have shape ({n},)")
@@ -236,37 +231,27 @@ class CanHal(HardwareInterface):
             self._frames = frames
             self._send_all()
 
-    def damp(self) -> None:
-        try:
-            with self._send_lock:
-                if self.lifecycle in (Lifecycle.UNCONFIGURED, Lifecycle.FINALIZED) or self._bus is None:
-                    return
-                if self.lifecycle is Lifecycle.INACTIVE:
-                    self._send_frames([ENTER_MOTOR_MODE] * len(self.ids))
-                self._set_damping()
-                self.lifecycle = Lifecycle.DAMPING
-                self._send_all()
-        except Exception as e:  # damp must never raise
-            with self._lock:
-                self._stats["faults"].append(f"damp: {e!r}")
+    def on_damp(self) -> None:
+        with self._send_lock:
+            if self._bus is None:
+                return
+            if self.lifecycle is Lifecycle.INACTIVE:  # damping needs motor mode
+                self._send_frames([ENTER_MOTOR_MODE] * len(self.ids))
+            self._set_damping()
+            self._send_all()
 
-    def close(self) -> None:
-        if self.lifecycle is Lifecycle.FINALIZED:
+    def on_cleanup(self) -> None:
+        if self._bus is None:
             return
-        if self._bus is not None:
-            if self.lifecycle in (Lifecycle.ACTIVE, Lifecycle.DAMPING):
-                self.damp()
-                time.sleep(self.close_damp_s)
-            self._stop.set()
-            if self._thread is not None:
-                self._thread.join(timeout=1.0)
-            with self._send_lock:
-                try:
-                    self._send_frames([EXIT_MOTOR_MODE] * len(self.ids))
-                except Exception:
-                    pass
-            self._shutdown_bus()
-        self.lifecycle = Lifecycle.FINALIZED
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        with self._send_lock:
+            try:
+                self._send_frames([EXIT_MOTOR_MODE] * len(self.ids))
+            except Exception:
+                pass
+        self._shutdown_bus()
 
     # ---- internals ---------------------------------------------------------------------------------------------
 

@@ -39,6 +39,7 @@ Design decisions, and why:
 from __future__ import annotations
 
 import os
+import contextlib
 import threading
 import time
 from collections.abc import Sequence
@@ -47,7 +48,7 @@ import numpy as np
 import zenoh
 
 from unilegs.checks import number
-from unilegs.hal.base import HalError, HalInfo, HalStateError, HardwareInterface, JointCommand, Lifecycle, RobotState
+from unilegs.hal.base import HalError, HalInfo, HardwareInterface, JointCommand, Lifecycle, RobotState
 from unilegs.hal.go2.messages import (
     GO2_LEGS,
     GO2_MOTOR_NAMES,
@@ -144,7 +145,7 @@ class Go2Hal(HardwareInterface):
         self._token = None
         self._stats: dict = self._fresh_stats()
 
-        self._cmd_lock = threading.Lock()  # guards the target frame and every put
+        self._cmd_lock = threading.RLock()  # guards the target frame, every put and the lifecycle transitions
         self._target = LowCmd.go2()
         self._payload: bytes | None = None  # what the republish thread sends; None = nothing
         self._last_pub = 0.0
@@ -182,9 +183,11 @@ class Go2Hal(HardwareInterface):
         with self._state_lock:
             return {**self._stats, "faults": list(self._stats["faults"])}
 
-    def open(self) -> None:
-        if self.lifecycle is not Lifecycle.UNCONFIGURED:
-            raise HalStateError(f"open() needs UNCONFIGURED, the HAL is {self.lifecycle.value}")
+    # ---- lifecycle hooks (the transitions, their guards and the latched DAMP are HardwareInterface's) ----------------
+    def _lifecycle_guard(self) -> contextlib.AbstractContextManager[object]:
+        return self._cmd_lock  # the republish thread reads lifecycle and payload together under it
+
+    def on_configure(self) -> None:
         self._session = self._open_session()
         s = self._session
         self._subs = [
@@ -208,7 +211,6 @@ class Go2Hal(HardwareInterface):
         self._stop.clear()
         self._thread = threading.Thread(target=self._republish_loop, name="go2-lowcmd", daemon=True)
         self._thread.start()
-        self.lifecycle = Lifecycle.INACTIVE
 
     def _open_session(self) -> zenoh.Session:
         try:  # a client is retried until connect_timeout_s (the robot side may come up a moment later)
@@ -242,9 +244,7 @@ class Go2Hal(HardwareInterface):
             st = self._state
         return None if st is None else st.remote
 
-    def enable(self) -> None:
-        if self.lifecycle is not Lifecycle.INACTIVE:
-            raise HalStateError(f"enable() needs INACTIVE, the HAL is {self.lifecycle.value}")
+    def on_activate(self) -> None:
         start = time.monotonic()
         time.sleep(self.owner_check_s)
         with self._state_lock:
@@ -271,17 +271,12 @@ class Go2Hal(HardwareInterface):
                 f"LowState on {self.opts.lowstate_key} arrives late (the last frame {self.stats['state_age_ms']:.0f} "
                 f"ms after the robot's tick, limit {self.max_state_age_s * 1e3:.0f} ms); refusing to enable"
             )
-        with self._cmd_lock:
+        with self._cmd_lock:  # start from damping; the base class makes it ACTIVE under the same lock
             self._set_damping_frame()
             self._last_write = None
-            self.lifecycle = Lifecycle.ACTIVE
             self._publish()
 
-    def write(self, cmd: JointCommand) -> None:
-        if self.lifecycle is Lifecycle.DAMPING:
-            return
-        if self.lifecycle is not Lifecycle.ACTIVE:
-            raise HalStateError(f"write() needs ACTIVE, the HAL is {self.lifecycle.value}")
+    def on_write(self, cmd: JointCommand) -> None:
         n = len(self.joint_names)
         try:  # rows in LowCmd motor column order: q, dq, tau, kp, kd
             a = np.array((cmd.q, cmd.dq, cmd.tau_ff, cmd.kp, cmd.kd), dtype=np.float64)
@@ -300,30 +295,20 @@ class Go2Hal(HardwareInterface):
             self._last_write = time.monotonic()
             self._publish()
 
-    def damp(self) -> None:
-        try:
-            with self._cmd_lock:
-                if self.lifecycle in (Lifecycle.UNCONFIGURED, Lifecycle.FINALIZED) or self._pub is None:
-                    return
-                self._set_damping_frame()
-                self.lifecycle = Lifecycle.DAMPING
-                self._publish()
-        except Exception as e:  # damp must never raise
-            with self._state_lock:
-                self._stats["faults"].append(f"damp: {e!r}")
+    def on_damp(self) -> None:
+        with self._cmd_lock:
+            if self._pub is None:
+                return
+            self._set_damping_frame()
+            self._publish()
 
-    def close(self) -> None:
-        if self.lifecycle is Lifecycle.FINALIZED:
+    def on_cleanup(self) -> None:
+        if self._session is None:
             return
-        if self._session is not None:
-            if self.lifecycle in (Lifecycle.ACTIVE, Lifecycle.DAMPING):
-                self.damp()
-                time.sleep(self.close_damp_s)  # the republish thread keeps damping meanwhile
-            self._stop.set()
-            if self._thread is not None:
-                self._thread.join(timeout=1.0)
-            self._shutdown_session()
-        self.lifecycle = Lifecycle.FINALIZED
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+        self._shutdown_session()
 
     # ---- internals ---------------------------------------------------------------------------------------------
 
