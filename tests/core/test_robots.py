@@ -208,6 +208,17 @@ def test_action_range_outside_joint_range_is_named():
     assert "joint_types.hip.action_range" in _error(raw)
 
 
+def test_action_range_reaching_into_the_runtime_margin_is_refused():
+    """The runtime keeps targets JOINT_MARGIN clear of each limit; a policy range that reaches into it could never be
+    followed there (A1's calf used to end at -0.95 against a limit of -0.916: 556 clamps in 10 s of walking)."""
+    raw = copy.deepcopy(_raw("a1"))
+    raw["joint_types"]["calf"]["action_range"] = [-2.4, -0.95]
+    msg = _error(raw)
+    assert "joint_types.calf.action_range" in msg and "margin" in msg
+    raw["joint_types"]["calf"]["action_range"] = [-2.4, -0.97]  # inside: -0.916 - 0.05
+    assert parse_robot(raw).num_joints == 12
+
+
 def test_reversed_interval_is_named():
     raw = copy.deepcopy(_raw("a1"))
     raw["joint_types"]["thigh"]["range"] = [2.0, -1.0]
