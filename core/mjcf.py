@@ -169,6 +169,17 @@ def build_model(desc: RobotDescription, terrain: HeightField | None = None, knee
     return build_spec(desc, terrain, knee_collision).compile()
 
 
+def _fit_our_interfaces(spec: mujoco.MjSpec, desc: RobotDescription, base: mujoco.MjsBody, joints: list[str],
+                        imu: str) -> mujoco.MjSpec:
+    """Give a foreign model our IMU site (where it has none), torque motors and sensors (feet where it has the sites)."""
+    if spec.site(imu) is None:
+        base.add_site(name=imu, pos=list(desc.imu_pos))
+    foot_sites = [leg.foot_name for leg in desc.legs]
+    feet = foot_sites if all(spec.site(s) is not None for s in foot_sites) else None
+    _add_actuators_and_sensors(spec, desc, joints, imu, feet)
+    return spec
+
+
 def load_menagerie_spec(desc: RobotDescription) -> tuple[mujoco.MjSpec, list[str]]:
     """The description's robot from MuJoCo Menagerie, with our motors and sensors; returns (spec, joint names).
 
@@ -199,12 +210,7 @@ def load_menagerie_spec(desc: RobotDescription) -> tuple[mujoco.MjSpec, list[str
     if base is None:
         raise DescriptionError(f"Menagerie model {m['robot']} has no body {m['base_body']!r}")
     imu = m["imu_site"]
-    if spec.site(imu) is None:
-        base.add_site(name=imu, pos=list(desc.imu_pos))
-    foot_sites = [leg.foot_name for leg in desc.legs]
-    feet = foot_sites if all(spec.site(s) is not None for s in foot_sites) else None
-    _add_actuators_and_sensors(spec, desc, joints, imu, feet)
-    return spec, joints
+    return _fit_our_interfaces(spec, desc, base, joints, imu), joints
 
 
 def load_menagerie_model(desc: RobotDescription) -> tuple[mujoco.MjModel, list[str]]:
@@ -302,12 +308,7 @@ def fit_spec(spec: mujoco.MjSpec, desc: RobotDescription, where: str) -> tuple[m
     if not any(g.type in floors for g in spec.worldbody.geoms):
         _add_floor(spec, None)
     imu = desc.menagerie["imu_site"] if desc.menagerie else "imu"
-    if spec.site(imu) is None:
-        base.add_site(name=imu, pos=list(desc.imu_pos))
-    foot_sites = [leg.foot_name for leg in desc.legs]
-    feet = foot_sites if all(spec.site(s) is not None for s in foot_sites) else None
-    _add_actuators_and_sensors(spec, desc, joints, imu, feet)
-    return spec, joints
+    return _fit_our_interfaces(spec, desc, base, joints, imu), joints
 
 
 def load_mjcf_model(path, desc: RobotDescription, note=_stderr_note) -> tuple[mujoco.MjModel, list[str]]:

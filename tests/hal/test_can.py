@@ -9,6 +9,7 @@ import can
 import numpy as np
 import pytest
 
+from waiting import wait_until  # noqa: I001  (tests/hal/waiting.py)
 from unilegs.hal.base import HalError, HalStateError, JointCommand, Lifecycle
 from unilegs.hal.can.backend import CanHal
 from unilegs.hal.can.emulator import MitMotorEmulator
@@ -29,13 +30,6 @@ KATZ = MitRanges()  # P ±12.5, V ±65, KP 0..500, KD 0..5, T ±18
 AK80_9 = MitRanges(v_min=-50, v_max=50, t_min=-18, t_max=18)
 
 
-def wait_until(cond, timeout: float = 3.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return cond()
 
 
 # ---- frames worked by hand -------------------------------------------------------------------------------------------

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 import zenoh
 
+from waiting import wait_until  # noqa: I001  (tests/hal/waiting.py)
 from unilegs.hal.base import HalError, HalStateError, JointCommand, Lifecycle
 from unilegs.hal.go2.backend import Go2Hal, sdk_index_map
 from unilegs.hal.go2.messages import GO2_MOTOR_NAMES, LowCmd, LowState, Remote
@@ -32,13 +33,6 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def wait_until(cond, timeout: float = 3.0) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return cond()
 
 
 class FakeRobot:
