@@ -214,8 +214,15 @@ def round_trip(mode: str, n: int, warmup: int, cmd_rate_hz: float = 500.0) -> tu
     rtts: list[int] = []
     lost = 0
     try:
-        end = time.monotonic() + 30
+        end, t_start = time.monotonic() + 30, time.monotonic()
+
+        def stamp() -> None:
+            # the robot's ms clock, as on a Go2: Go2Hal's link supervision maps it onto its own clock (a frame
+            # counter, or a tick that stands still while we wait, reads as a late link: the HAL damps)
+            st.tick = max(st.tick + 1, int((time.monotonic() - t_start) * 1e3))
+
         while not ready.wait(0.005):  # publish meanwhile: Go2Hal.open() waits for a first LowState
+            stamp()
             pub.put(st.encode())
             if time.monotonic() > end or not proc.is_alive():
                 raise RuntimeError(f"{mode} controller did not start")
@@ -223,7 +230,7 @@ def round_trip(mode: str, n: int, warmup: int, cmd_rate_hz: float = 500.0) -> tu
         while len(rtts) < n:
             i += 1
             st.q[0] = float(i % 1_000_000)
-            st.tick = i
+            stamp()
             payload = st.encode()
             box["want"] = float(i % 1_000_000)
             got.clear()
