@@ -149,9 +149,14 @@ def controller(mode: str, port: int, ready, done, result_q, cmd_rate_hz: float =
         done.wait()
         hal.close()
         seg = np.asarray(segments[-2000:], dtype=np.float64) / 1e3
-        print("  hal callback segments (µs, p50 / p99): " + ", ".join(
-            f"{name} {np.percentile(seg[:, i], 50):.1f} / {np.percentile(seg[:, i], 99):.1f}"
-            for i, name in enumerate(("_on_state (decode)", "read", "write (encode + put)"))), flush=True)
+        print(
+            "  hal callback segments (µs, p50 / p99): "
+            + ", ".join(
+                f"{name} {np.percentile(seg[:, i], 50):.1f} / {np.percentile(seg[:, i], 99):.1f}"
+                for i, name in enumerate(("_on_state (decode)", "read", "write (encode + put)"))
+            ),
+            flush=True,
+        )
         result_q.put(spent)
         return
     session = open_session(opts)
@@ -283,6 +288,7 @@ def main() -> None:
     title = f"LowState (1180 B) -> command (812 B) round trip, zenoh loopback, two processes, {args.n} samples (µs)"
     table(title, rtt)
     table("controller side only: callback entry -> put() returned (µs); the deterministic part of what we add", cb)
+
 
 if __name__ == "__main__":
     main()

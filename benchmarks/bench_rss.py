@@ -42,8 +42,20 @@ def main(argv: list[str] | None = None) -> int:
     tmp = tempfile.TemporaryDirectory()
     record = args.record or str(Path(tmp.name) / "rss.mcap")
     seconds = args.warmup + args.minutes * 60.0
-    cmd = [sys.executable, "-m", "unilegs.runtime.cli", "--hal", "sim", "--cmd", "0.5,0,0",
-           "--duration", f"{seconds + 5:.0f}", "--record", record, *args.extra]
+    cmd = [
+        sys.executable,
+        "-m",
+        "unilegs.runtime.cli",
+        "--hal",
+        "sim",
+        "--cmd",
+        "0.5,0,0",
+        "--duration",
+        f"{seconds + 5:.0f}",
+        "--record",
+        record,
+        *args.extra,
+    ]
     print("running:", " ".join(cmd), flush=True)
     # the child's console goes to a file: a pipe nobody reads fills after ~8 minutes of "safety limit" lines and
     # then blocks the control loop on print() (the first 30-minute run here ended in an overrun DAMP that way)
@@ -75,9 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     r = np.array([s[1] for s in samples])
     slope = float(np.polyfit(t, r, 1)[0])
     span = (t[-1] - t[0]) * 60.0
-    print(f"RSS growth over {span:.1f} min after a {args.warmup:.0f} s warm-up: {r[-1] - r[0]:+.3f} MB "
-          f"(first {r[0]:.2f} MB, last {r[-1]:.2f} MB, max {r.max():.2f} MB); slope {slope:+.3f} MB/hour; "
-          f"child exit code {child.returncode}")
+    print(
+        f"RSS growth over {span:.1f} min after a {args.warmup:.0f} s warm-up: {r[-1] - r[0]:+.3f} MB "
+        f"(first {r[0]:.2f} MB, last {r[-1]:.2f} MB, max {r.max():.2f} MB); slope {slope:+.3f} MB/hour; "
+        f"child exit code {child.returncode}"
+    )
     if args.record:
         print(f"recording: {record} ({Path(record).stat().st_size / 1e6:.1f} MB)")
     return 0

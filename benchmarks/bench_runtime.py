@@ -40,7 +40,6 @@ from unilegs.runtime.policy import OnnxPolicy
 from unilegs.runtime.safety import SafetyConfig
 from unilegs.training.students import MLPTeacherPolicy, RobotPolicy, TransformerStudent, parameter_count
 
-
 FOREIGN_GO2 = Path(__file__).resolve().parents[1] / "tests" / "data" / "unitree_rl_gym_go2" / "motion.pt"
 WARMUP_TICKS = int(0.3 * 50)  # the first 0.3 s at 50 Hz (stand ramp, onnxruntime warm-up) are left out of the stats
 
@@ -57,8 +56,10 @@ def make_wrapped_policies(desc, folder: Path) -> dict[str, Path]:
     print(f"exported native mlp [512,256,128]: {parameter_count(net):,} parameters; {report}")
     script = folder / "same_mlp.pt"
     torch.jit.save(torch.jit.script(net), str(script))
-    for name, source, layout in (("wrapped mlp [512,256,128]", script, "unilegs"),
-                                 ("wrapped unitree_rl_gym go2", FOREIGN_GO2, "legged_gym_go2")):
+    for name, source, layout in (
+        ("wrapped mlp [512,256,128]", script, "unilegs"),
+        ("wrapped unitree_rl_gym go2", FOREIGN_GO2, "legged_gym_go2"),
+    ):
         out[name] = folder / f"{name.split()[1]}.onnx"
         print(f"wrapped {name} ({layout}): {wrap_policy(source, layout, desc.name, out[name])}")
     return out
@@ -92,8 +93,10 @@ def make_policies(desc, folder: Path) -> dict[str, Path]:
     from unilegs.contract import ObservationLayout
 
     size = ObservationLayout(desc.num_joints).size
-    nets = {"mlp [256,128,64]": MLPTeacherPolicy(size, desc.num_joints),
-            "transformer d256 h8 l3": RobotPolicy(TransformerStudent(), desc)}
+    nets = {
+        "mlp [256,128,64]": MLPTeacherPolicy(size, desc.num_joints),
+        "transformer d256 h8 l3": RobotPolicy(TransformerStudent(), desc),
+    }
     out = {}
     for name, net in nets.items():
         path = folder / (name.split()[0] + ".onnx")
@@ -103,15 +106,17 @@ def make_policies(desc, folder: Path) -> dict[str, Path]:
     return out
 
 
-def run_loop(desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True,
-             warm_s: float = LoopConfig.warm_s) -> ControlLoop:
+def run_loop(
+    desc, policy_path: Path, seconds: float, rate: float, realtime: bool = True, warm_s: float = LoopConfig.warm_s
+) -> ControlLoop:
     """``realtime=False``: lockstep sim, so physics runs between ticks on the loop's own thread (simulated time):
     the compute column is then the runtime's own work with nothing else running in the process."""
     policy = OnnxPolicy.load(policy_path, desc)
     # the widest settings SafetyConfig accepts: a benchmark measures timing, it should not end in DAMP
     safety = SafetyConfig(max_tilt_deg=90.0, velocity_fraction=10.0, overrun_s=10.0, stale_state_s=1.0)
-    cfg = LoopConfig(rate_hz=rate, duration_s=seconds, passive_s=0.0, stand_s=0.2, walk_after_s=0.0, safety=safety,
-                     warm_s=warm_s)
+    cfg = LoopConfig(
+        rate_hz=rate, duration_s=seconds, passive_s=0.0, stand_s=0.2, walk_after_s=0.0, safety=safety, warm_s=warm_s
+    )
     hal = SimHal(desc, realtime=realtime)
     hal.open()
     try:
@@ -166,9 +171,11 @@ def percentiles(loop: ControlLoop, skip: int) -> tuple[float, float, float, int]
 def row(name: str, loop: ControlLoop, skip: int, steal: str) -> str:
     st = loop.stats
     c, j = compute_and_jitter_ms(loop, skip)
-    return (f"| {name} | {1 / loop.period:.0f} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 99):.3f} | "
-            f"{c.max():.3f} | {np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {st.missed} "
-            f"| {steal} |")
+    return (
+        f"| {name} | {1 / loop.period:.0f} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 99):.3f} | "
+        f"{c.max():.3f} | {np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {st.missed} "
+        f"| {steal} |"
+    )
 
 
 def main() -> None:
@@ -177,12 +184,18 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=30.0, help="run length per policy at 50 Hz")
     ap.add_argument("--sweep-seconds", type=float, default=5.0, help="run length per rate in the sweep (0: skip)")
     ap.add_argument("--only", choices=["mlp", "transformer"], help="benchmark one policy only")
-    ap.add_argument("--warm-ms", default=f"{LoopConfig.warm_s * 1e3:g}",
-                    help="the loop's rehearsal before each deadline (LoopConfig.warm_s) in ms, 0 = off; a list "
-                         "(0,2) runs each policy with each value in turn, for an A/B on the same minutes")
+    ap.add_argument(
+        "--warm-ms",
+        default=f"{LoopConfig.warm_s * 1e3:g}",
+        help="the loop's rehearsal before each deadline (LoopConfig.warm_s) in ms, 0 = off; a list "
+        "(0,2) runs each policy with each value in turn, for an A/B on the same minutes",
+    )
     ap.add_argument("--repeats", type=int, default=1, help="repeat the real-time rows (interleaved); medians follow")
-    ap.add_argument("--wrapped", action="store_true",
-                    help="wrapped vs native policies of one size (MLP [512, 256, 128]) instead of the two defaults")
+    ap.add_argument(
+        "--wrapped",
+        action="store_true",
+        help="wrapped vs native policies of one size (MLP [512, 256, 128]) instead of the two defaults",
+    )
     args = ap.parse_args()
     warms = [float(w) for w in args.warm_ms.split(",")]
     desc = load_robot(args.robot)
@@ -194,14 +207,19 @@ def main() -> None:
         if args.wrapped:
             inference_rows(desc, policies, args.repeats)
         print(f"\n{args.seconds:.0f} s at 50 Hz, robot {desc.name}, sim HAL in real time (ms)\n")
-        print("| policy | warm (ms) | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 "
-              "| jitter max | missed | VM steal (ms) |")
+        print(
+            "| policy | warm (ms) | Hz | ticks | compute p50 | compute p99 | compute max | jitter p50 | jitter p99 "
+            "| jitter max | missed | VM steal (ms) |"
+        )
         print("|---|---|---|---|---|---|---|---|---|---|---|---|")
         s0 = steal_ms()
         j = np.asarray(bare_loop(min(args.seconds, 30.0), 50.0)) * 1e3
-        print(f"| (empty loop, no sim: machine noise floor) | - | 50 | {len(j)} | - | - | - | "
-              f"{np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} | "
-              f"{_steal_cell(s0)} |", flush=True)
+        print(
+            f"| (empty loop, no sim: machine noise floor) | - | 50 | {len(j)} | - | - | - | "
+            f"{np.percentile(j, 50):.3f} | {np.percentile(j, 99):.3f} | {j.max():.3f} | {int(np.sum(j > 20.0))} | "
+            f"{_steal_cell(s0)} |",
+            flush=True,
+        )
         rows: dict[tuple[str, float], list[tuple[float, ...]]] = {}
         for _ in range(args.repeats):
             for name, path in policies.items():
@@ -216,10 +234,14 @@ def main() -> None:
             print("|---|---|---|---|---|---|")
             for (name, w), r in rows.items():
                 a = np.asarray(r)
-                print(f"| {name} | {w:g} | {np.median(a[:, 0]):.3f} | {np.median(a[:, 1]):.3f} | "
-                      f"{np.median(a[:, 2]):.3f} | {int(a[:, 3].sum())} |")
-        print("\ncompute only: lockstep sim (physics between ticks on the same thread, no physics thread competing for "
-              "the GIL and the cores), same policies, same number of ticks (ms)\n")
+                print(
+                    f"| {name} | {w:g} | {np.median(a[:, 0]):.3f} | {np.median(a[:, 1]):.3f} | "
+                    f"{np.median(a[:, 2]):.3f} | {int(a[:, 3].sum())} |"
+                )
+        print(
+            "\ncompute only: lockstep sim (physics between ticks on the same thread, no physics thread competing for "
+            "the GIL and the cores), same policies, same number of ticks (ms)\n"
+        )
         print("| policy | ticks | compute p50 | compute p90 | compute p99 | compute max |")
         print("|---|---|---|---|---|---|")
         locked: dict[str, list[tuple[float, ...]]] = {}
@@ -227,8 +249,11 @@ def main() -> None:
             for name, path in policies.items():
                 loop = run_loop(desc, path, args.seconds, 50.0, realtime=False, warm_s=warms[-1] * 1e-3)
                 c, _ = compute_and_jitter_ms(loop, WARMUP_TICKS)
-                print(f"| {name} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 90):.3f} | "
-                      f"{np.percentile(c, 99):.3f} | {c.max():.3f} |", flush=True)
+                print(
+                    f"| {name} | {len(c)} | {np.percentile(c, 50):.3f} | {np.percentile(c, 90):.3f} | "
+                    f"{np.percentile(c, 99):.3f} | {c.max():.3f} |",
+                    flush=True,
+                )
                 locked.setdefault(name, []).append(tuple(np.percentile(c, (50, 90, 99))))
         if args.repeats > 1:
             print(f"\nlockstep, median of the {args.repeats} runs above (ms)\n")

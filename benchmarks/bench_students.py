@@ -25,14 +25,24 @@ from unilegs.export.onnx_io import export_policy
 from unilegs.robot import load_robot
 from unilegs.training.distill import DISTILL_PRESETS
 from unilegs.training.students import (
-    BASE_DESC_SIZE, BASE_OBS_SIZE, JOINT_DESC_SIZE, JOINT_OBS_SIZE, RobotPolicy, make_student, parameter_count,
+    BASE_DESC_SIZE,
+    BASE_OBS_SIZE,
+    JOINT_DESC_SIZE,
+    JOINT_OBS_SIZE,
+    RobotPolicy,
+    make_student,
+    parameter_count,
 )
 
 
 def train_rate(model: torch.nn.Module, joints: int = 18, batch: int = 1024, steps: int = 4) -> float:
     opt = torch.optim.AdamW(model.parameters(), 1e-3)
-    x = (torch.randn(batch, BASE_OBS_SIZE), torch.randn(batch, joints, JOINT_OBS_SIZE),
-         torch.randn(batch, BASE_DESC_SIZE), torch.randn(batch, joints, JOINT_DESC_SIZE))
+    x = (
+        torch.randn(batch, BASE_OBS_SIZE),
+        torch.randn(batch, joints, JOINT_OBS_SIZE),
+        torch.randn(batch, BASE_DESC_SIZE),
+        torch.randn(batch, joints, JOINT_DESC_SIZE),
+    )
     y = torch.randn(batch, joints)
     for i in range(steps + 1):
         if i == 1:  # the first step allocates
@@ -66,8 +76,10 @@ def main() -> None:
     args = ap.parse_args()
     go2 = load_robot("go2")
     threads = torch.get_num_threads()
-    print(f"training step, batch 1024, 18 joints (samples/s; 1 thread / {threads} threads) and single-thread ONNX "
-          "latency on Go2 (ms, p50 / p99)")
+    print(
+        f"training step, batch 1024, 18 joints (samples/s; 1 thread / {threads} threads) and single-thread ONNX "
+        "latency on Go2 (ms, p50 / p99)"
+    )
     with tempfile.TemporaryDirectory() as tmp:
         for preset in ("paper", "cpu"):
             for kind, hp in DISTILL_PRESETS[preset].students.items():
@@ -80,8 +92,10 @@ def main() -> None:
                 path = str(Path(tmp) / f"{preset}_{kind}.onnx")
                 export_policy(RobotPolicy(model.eval(), go2), go2, path)
                 p50, p99 = onnx_latency(path)
-                print(f"  {preset:5s} {kind:11s} {parameter_count(model):>9,} params | train {one:7,.0f} / "
-                      f"{many:7,.0f} samples/s | onnx {p50:.3f} / {p99:.3f} ms")
+                print(
+                    f"  {preset:5s} {kind:11s} {parameter_count(model):>9,} params | train {one:7,.0f} / "
+                    f"{many:7,.0f} samples/s | onnx {p50:.3f} / {p99:.3f} ms"
+                )
     for path in args.onnx:
         p50, p99 = onnx_latency(path)
         print(f"  {path}: onnx {p50:.3f} / {p99:.3f} ms")

@@ -43,8 +43,9 @@ def physics_rate(env: LocomotionEnv, steps: int = 100) -> float:
 
 def env_rate(env: LocomotionEnv, steps: int = 200, seed: int = 0) -> float:
     rng = np.random.default_rng(seed)
-    acts = [torch.from_numpy(rng.normal(0.0, 0.5, (env.num_envs, env.num_actions)).astype(np.float32))
-            for _ in range(steps)]
+    acts = [
+        torch.from_numpy(rng.normal(0.0, 0.5, (env.num_envs, env.num_actions)).astype(np.float32)) for _ in range(steps)
+    ]
     for a in acts[:10]:
         env.step(a)
     t = time.perf_counter()
@@ -95,10 +96,12 @@ def main() -> None:
         over["algorithm"] = alg
     cfg = load_config(args.preset, over)
     a = cfg["algorithm"]
-    print(f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, preset {args.preset}, "
-          f"terrain {args.terrain}, envs {cfg['env']['num_envs']}, {cfg['actor']['hidden_dims']} nets, PPO "
-          f"{a['num_learning_epochs']} epochs x {a['num_mini_batches']} mini-batches, {args.iterations} iterations, "
-          f"medians of {args.repeats}")
+    print(
+        f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, preset {args.preset}, "
+        f"terrain {args.terrain}, envs {cfg['env']['num_envs']}, {cfg['actor']['hidden_dims']} nets, PPO "
+        f"{a['num_learning_epochs']} epochs x {a['num_mini_batches']} mini-batches, {args.iterations} iterations, "
+        f"medians of {args.repeats}"
+    )
     for robot in args.robots:
         rows: list[tuple[float, float, float, float, float]] = []
         for _ in range(args.repeats):
@@ -110,10 +113,13 @@ def main() -> None:
             rows.append((pr, er, e2e, ct, lt))
         pr, er, e2e, ct, lt = np.median(np.array(rows), axis=0)
         ratio = np.median([r[2] / r[0] for r in rows])
-        print(f"{robot:8s} physics-only {pr:8.0f} env-steps/s ({4 * pr:7.0f} physics/s) | env-only {er:8.0f} "
-              f"env-steps/s | end-to-end PPO {e2e:7.0f} env-steps/s (collect {ct:.2f} s + learn {lt:.2f} s "
-              f"per iteration) | e2e / physics {ratio:.2f} (runs: "
-              f"{', '.join(f'{r[2]:.0f}/{r[0]:.0f}' for r in rows)})", flush=True)
+        print(
+            f"{robot:8s} physics-only {pr:8.0f} env-steps/s ({4 * pr:7.0f} physics/s) | env-only {er:8.0f} "
+            f"env-steps/s | end-to-end PPO {e2e:7.0f} env-steps/s (collect {ct:.2f} s + learn {lt:.2f} s "
+            f"per iteration) | e2e / physics {ratio:.2f} (runs: "
+            f"{', '.join(f'{r[2]:.0f}/{r[0]:.0f}' for r in rows)})",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

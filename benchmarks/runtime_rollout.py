@@ -62,11 +62,15 @@ def main() -> None:
     ap.add_argument("--robot", default="go2")
     ap.add_argument("--seconds", type=float, default=20.0, help="WALK duration per command")
     ap.add_argument("--from-spawn", action="store_true", help="skip PASSIVE and the 2 s stand (start like training)")
-    ap.add_argument("--model", default="builtin",
-                    help="MuJoCo model of the robot: builtin, menagerie or the path of an MJCF file")
+    ap.add_argument(
+        "--model", default="builtin", help="MuJoCo model of the robot: builtin, menagerie or the path of an MJCF file"
+    )
     ap.add_argument("--cmd", action="append", help="vx,vy,wz (repeatable; default: four fixed commands)")
-    ap.add_argument("--realtime", action="store_true", help="physics in its own thread in real time, as unilegs-run "
-                                                             "runs it (default: lockstep, deterministic)")
+    ap.add_argument(
+        "--realtime",
+        action="store_true",
+        help="physics in its own thread in real time, as unilegs-run runs it (default: lockstep, deterministic)",
+    )
     args = ap.parse_args()
     try:  # a bad robot, policy or model file: one line, exit 2, before any run (the model is built once to check)
         desc = load_robot(args.robot)
@@ -83,8 +87,9 @@ def main() -> None:
         hal.open()
         # in real time, unilegs-run's sim watchdogs (250 ms): the simulated robot stalls with this process
         safety = SafetyConfig(stale_state_s=0.25, overrun_s=0.25) if args.realtime else SafetyConfig()
-        cfg = LoopConfig(duration_s=sum(pre) + args.seconds, passive_s=pre[0], stand_s=pre[1], walk_after_s=pre[2],
-                         safety=safety)
+        cfg = LoopConfig(
+            duration_s=sum(pre) + args.seconds, passive_s=pre[0], stand_s=pre[1], walk_after_s=pre[2], safety=safety
+        )
         probe = VelocityProbe(hal)
         loop = ControlLoop(hal, desc, policy, FixedCommand(cmd), hal.clock, cfg, recorder=probe, log=lambda *_: None)
         x0 = hal.robot.data.qpos[:2].copy()
@@ -95,9 +100,11 @@ def main() -> None:
         walked = (end[0] if end else sum(pre) + args.seconds) - (walk[0] if walk else 0.0)
         fault = loop.fault or "none"
         vx, vy, wz, low = probe.walk_means()
-        print(f"  cmd {cmd}: walked {walked:5.1f} s, displacement ({d[0]:+.2f}, {d[1]:+.2f}) m, "
-              f"mean vx {d[0] / max(walked, 1e-3):+.2f} m/s, heading frame vx {vx:+.3f} vy {vy:+.3f} m/s "
-              f"wz {wz:+.3f} rad/s, lowest trunk {low:.3f} m, fault {fault}, limits {dict(loop.safety.counts)}")
+        print(
+            f"  cmd {cmd}: walked {walked:5.1f} s, displacement ({d[0]:+.2f}, {d[1]:+.2f}) m, "
+            f"mean vx {d[0] / max(walked, 1e-3):+.2f} m/s, heading frame vx {vx:+.3f} vy {vy:+.3f} m/s "
+            f"wz {wz:+.3f} rad/s, lowest trunk {low:.3f} m, fault {fault}, limits {dict(loop.safety.counts)}"
+        )
         hal.close()
 
 

@@ -41,22 +41,26 @@ def as_index(addrs: np.ndarray) -> slice | np.ndarray:
 class RobotBinding:
     """Indices of one robot's joints, actuators and sensors in a MuJoCo model, in the description's joint order."""
 
-    qpos: np.ndarray                 # (n,) qpos addresses
-    dof: np.ndarray                  # (n,) dof (qvel / qfrc) addresses
-    actuator: np.ndarray             # (n,) actuator ids (torque motors named like the joints)
-    sensors: dict[str, slice]        # the IMU sensors the model has
-    touch: np.ndarray | None         # (legs,) sensordata address of each foot's touch sensor; None without them
-    feet: np.ndarray | None          # (legs,) site ids of the foot sites; None without them
+    qpos: np.ndarray  # (n,) qpos addresses
+    dof: np.ndarray  # (n,) dof (qvel / qfrc) addresses
+    actuator: np.ndarray  # (n,) actuator ids (torque motors named like the joints)
+    sensors: dict[str, slice]  # the IMU sensors the model has
+    touch: np.ndarray | None  # (legs,) sensordata address of each foot's touch sensor; None without them
+    feet: np.ndarray | None  # (legs,) site ids of the foot sites; None without them
 
     @classmethod
-    def of(cls, model: mujoco.MjModel, desc: RobotDescription,
-           joint_names: Sequence[str] | None = None) -> RobotBinding:
+    def of(
+        cls, model: mujoco.MjModel, desc: RobotDescription, joint_names: Sequence[str] | None = None
+    ) -> RobotBinding:
         """``joint_names``: the model's names for the description's joints (another model's naming), default the
         description's own."""
         names = list(joint_names or desc.joint_names)
         touch_names = [f"{leg.name}_foot_touch" for leg in desc.legs]
-        touch = (np.array([model.sensor(t).adr[0] for t in touch_names])
-                 if all(has_sensor(model, t) for t in touch_names) else None)
+        touch = (
+            np.array([model.sensor(t).adr[0] for t in touch_names])
+            if all(has_sensor(model, t) for t in touch_names)
+            else None
+        )
         sites = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f) for f in desc.foot_names]
         return cls(
             qpos=np.array([model.joint(n).qposadr[0] for n in names]),

@@ -7,21 +7,33 @@ before anything is opened.
 
 from __future__ import annotations
 
+import argparse
 import difflib
 import math
 from collections.abc import Iterable
+from typing import NoReturn
 
 
-def number(name: str, value: object, lo: float | None = None, hi: float | None = None, *, lo_open: bool = False,
-           unit: str = "", integer: bool = False) -> float:
+def number(
+    name: str,
+    value: object,
+    lo: float | None = None,
+    hi: float | None = None,
+    *,
+    lo_open: bool = False,
+    unit: str = "",
+    integer: bool = False,
+) -> float:
     """``value`` as a float if it is a finite number in [lo, hi] (``(lo, hi]`` with ``lo_open``), else ``ValueError``
     with one line: ``--rate must be a finite number in (0, 1000] Hz, got nan``."""
     v = float(value) if isinstance(value, int | float) and not isinstance(value, bool) else math.nan
     ok = math.isfinite(v) and (not integer or v.is_integer())
     ok = ok and (lo is None or (v > lo if lo_open else v >= lo)) and (hi is None or v <= hi)
     if not ok:
-        raise ValueError(f"{name} must be a finite {'integer' if integer else 'number'}"
-                         f"{_describe(lo, hi, lo_open)}{' ' + unit if unit else ''}, got {value!r}")
+        raise ValueError(
+            f"{name} must be a finite {'integer' if integer else 'number'}"
+            f"{_describe(lo, hi, lo_open)}{' ' + unit if unit else ''}, got {value!r}"
+        )
     return v
 
 
@@ -45,4 +57,13 @@ def unknown_keys(where: str, keys: Iterable[str], known: Iterable[str]) -> str |
     for k in bad:
         close = difflib.get_close_matches(k, known, n=1, cutoff=0.6)
         parts.append(f"{k!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
-    return f"unknown key{'s' if len(bad) > 1 else ''} in {where or 'top level'}: {', '.join(parts)}; known: {', '.join(known)}"
+    plural = "s" if len(bad) > 1 else ""
+    return f"unknown key{plural} in {where or 'top level'}: {', '.join(parts)}; known: {', '.join(known)}"
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with a one-line error (``prog: message (see prog --help)``, exit 2) instead of the usage block; every
+    UniLegs command line uses it, so a user error never prints a paragraph or a traceback."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")

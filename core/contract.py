@@ -38,8 +38,14 @@ CONTRACT_VERSION = 1
 HISTORY_LENGTH = 5
 OBS_CLIP = 100.0
 COMMAND_SCALE = (2.0, 2.0, 0.25)
-TERM_SCALES = {"base_ang_vel": 0.25, "projected_gravity": 1.0, "command": COMMAND_SCALE,
-               "joint_pos": 1.0, "joint_vel": 0.05, "prev_action": 1.0}
+TERM_SCALES = {
+    "base_ang_vel": 0.25,
+    "projected_gravity": 1.0,
+    "command": COMMAND_SCALE,
+    "joint_pos": 1.0,
+    "joint_vel": 0.05,
+    "prev_action": 1.0,
+}
 HISTORY_ORDER = "oldest_first"
 MAX_TARGET_STEP = 0.35
 """rad a joint target may move per control tick: the runtime clamps to it, so training must step under it too."""
@@ -74,8 +80,18 @@ class ObservationLayout(Stacked):
 
     def __post_init__(self) -> None:
         n = self.num_joints
-        object.__setattr__(self, "terms", (("base_ang_vel", 3), ("projected_gravity", 3), ("command", 3),
-                                           ("joint_pos", n), ("joint_vel", n), ("prev_action", n)))
+        object.__setattr__(
+            self,
+            "terms",
+            (
+                ("base_ang_vel", 3),
+                ("projected_gravity", 3),
+                ("command", 3),
+                ("joint_pos", n),
+                ("joint_vel", n),
+                ("prev_action", n),
+            ),
+        )
 
     def slices(self) -> dict[str, slice]:
         """Slice of each term inside one frame."""
@@ -104,12 +120,20 @@ def projected_gravity(quat_wxyz: np.ndarray) -> np.ndarray:
     return np.stack([2.0 * (w * y - x * z), -2.0 * (w * x + y * z), -(1.0 - 2.0 * (x * x + y * y))], axis=-1)
 
 
-def observation_frame(base_ang_vel: np.ndarray, quat_wxyz: np.ndarray, command: np.ndarray, q: np.ndarray,
-                      dq: np.ndarray, prev_action: np.ndarray, default_pose: np.ndarray,
-                      scale: np.ndarray | None = None) -> np.ndarray:
+def observation_frame(
+    base_ang_vel: np.ndarray,
+    quat_wxyz: np.ndarray,
+    command: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    prev_action: np.ndarray,
+    default_pose: np.ndarray,
+    scale: np.ndarray | None = None,
+) -> np.ndarray:
     """One scaled, clipped observation frame; works on single states (n,) and batches (N, n) alike."""
-    frame = np.concatenate([base_ang_vel, projected_gravity(quat_wxyz), command, q - default_pose, dq, prev_action],
-                           axis=-1)
+    frame = np.concatenate(
+        [base_ang_vel, projected_gravity(quat_wxyz), command, q - default_pose, dq, prev_action], axis=-1
+    )
     if scale is None:
         scale = ObservationLayout(q.shape[-1]).scale_vector()
     return np.clip(frame * scale, -OBS_CLIP, OBS_CLIP)
@@ -178,28 +202,37 @@ class TargetLimits:
     NAMES = ("target_step", "torque_estimate", "joint_range")
 
     @classmethod
-    def from_robot(cls, desc: RobotDescription, margin: float = JOINT_MARGIN, torque_fraction: float = 1.0,
-                   max_step: float = MAX_TARGET_STEP) -> TargetLimits:
+    def from_robot(
+        cls,
+        desc: RobotDescription,
+        margin: float = JOINT_MARGIN,
+        torque_fraction: float = 1.0,
+        max_step: float = MAX_TARGET_STEP,
+    ) -> TargetLimits:
         lower, upper = target_bounds(desc.joint_lower, desc.joint_upper, margin)
         return cls(lower, upper, desc.torque_limit * torque_fraction, float(max_step))
 
-    def bounds(self, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
-               ) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
+    def bounds(
+        self, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
+    ) -> tuple[tuple[np.ndarray, np.ndarray], ...]:
         """(lo, hi) of each limit, in the order they are applied."""
         kp = np.asarray(kp, dtype=float)
         band = np.where(kp > 0, self.tau_max / np.maximum(kp, 1e-9), np.inf)
-        return ((prev_target - self.max_step, prev_target + self.max_step), (q - band, q + band),
-                (self.lower, self.upper))
+        return (
+            (prev_target - self.max_step, prev_target + self.max_step),
+            (q - band, q + band),
+            (self.lower, self.upper),
+        )
 
-    def apply(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
-              ) -> np.ndarray:
+    def apply(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float) -> np.ndarray:
         out = q_target
         for lo, hi in self.bounds(prev_target, q, kp):
             out = np.minimum(np.maximum(out, lo), hi)
         return out
 
-    def apply_counted(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
-                      ) -> tuple[np.ndarray, dict[str, int]]:
+    def apply_counted(
+        self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray | float
+    ) -> tuple[np.ndarray, dict[str, int]]:
         """``apply`` and, per limit that acted, how many joints it clamped (the runtime logs them)."""
         acted: dict[str, int] = {}
         out = q_target
@@ -212,9 +245,16 @@ class TargetLimits:
         return out, acted
 
 
-def pd_torque(q_target: np.ndarray, q: np.ndarray, dq: np.ndarray, kp: np.ndarray | float, kd: np.ndarray | float,
-              torque_limit: np.ndarray, dq_target: np.ndarray | float = 0.0,
-              tau_ff: np.ndarray | float = 0.0) -> np.ndarray:
+def pd_torque(
+    q_target: np.ndarray,
+    q: np.ndarray,
+    dq: np.ndarray,
+    kp: np.ndarray | float,
+    kd: np.ndarray | float,
+    torque_limit: np.ndarray,
+    dq_target: np.ndarray | float = 0.0,
+    tau_ff: np.ndarray | float = 0.0,
+) -> np.ndarray:
     """The motor driver's PD law, saturated at the torque limit (what a real motor can give)."""
     tau = tau_ff + kp * (q_target - q) + kd * (dq_target - dq)
     return np.clip(tau, -torque_limit, torque_limit)
@@ -251,7 +291,7 @@ def parse_metadata(meta: dict[str, str]) -> dict:
     for key, value in meta.items():
         if key.startswith("unilegs."):
             try:
-                out[key[len("unilegs."):]] = json.loads(value)
+                out[key[len("unilegs.") :]] = json.loads(value)
             except json.JSONDecodeError as e:
                 raise ContractError(f"metadata entry {key} is not valid JSON: {e}") from e
     if "contract_version" not in out:

@@ -112,16 +112,31 @@ class PolicyLayout(Stacked):
 
     def to_json(self) -> str:
         """Full precision, every field: what ``unilegs.layout`` holds in an exported file."""
-        d = {"layout_version": LAYOUT_VERSION, "name": self.name, "robot": self.robot,
-             "terms": [[n, s] for n, s in self.terms], "scales": [list(s) for s in self.scales],
-             "clips": [None if c is None else list(c) for c in self.clips], "obs_clip": self.obs_clip,
-             "history": self.history, "stacking": self.stacking, "order": self.order,
-             "joint_names": list(self.joint_names), "default_pose": self.default_pose.tolist(),
-             "mapping": self.mapping, "action_offset": self.action_offset.tolist(),
-             "action_scale": self.action_scale.tolist(), "action_clip": self.action_clip,
-             "kp": self.kp.tolist(), "kd": self.kd.tolist(), "control_hz": self.control_hz,
-             "gait_period": self.gait_period, "input_name": self.input_name, "output_name": self.output_name,
-             "sources": list(self.sources)}
+        d = {
+            "layout_version": LAYOUT_VERSION,
+            "name": self.name,
+            "robot": self.robot,
+            "terms": [[n, s] for n, s in self.terms],
+            "scales": [list(s) for s in self.scales],
+            "clips": [None if c is None else list(c) for c in self.clips],
+            "obs_clip": self.obs_clip,
+            "history": self.history,
+            "stacking": self.stacking,
+            "order": self.order,
+            "joint_names": list(self.joint_names),
+            "default_pose": self.default_pose.tolist(),
+            "mapping": self.mapping,
+            "action_offset": self.action_offset.tolist(),
+            "action_scale": self.action_scale.tolist(),
+            "action_clip": self.action_clip,
+            "kp": self.kp.tolist(),
+            "kd": self.kd.tolist(),
+            "control_hz": self.control_hz,
+            "gait_period": self.gait_period,
+            "input_name": self.input_name,
+            "output_name": self.output_name,
+            "sources": list(self.sources),
+        }
         return json.dumps(d)
 
     @classmethod
@@ -130,21 +145,34 @@ class PolicyLayout(Stacked):
         try:
             if d.get("layout_version") != LAYOUT_VERSION:
                 raise LayoutError(f"layout version {d.get('layout_version')!r}, runtime reads {LAYOUT_VERSION}")
-            arr = (lambda k: np.asarray(d[k], dtype=float))
-            layout = cls(name=str(d["name"]), robot=str(d["robot"]),
-                         terms=tuple((str(n), int(s)) for n, s in d["terms"]),
-                         scales=tuple(tuple(float(v) for v in s) for s in d["scales"]),
-                         clips=tuple(None if c is None else (float(c[0]), float(c[1])) for c in d["clips"]),
-                         obs_clip=None if d["obs_clip"] is None else float(d["obs_clip"]),
-                         history=int(d["history"]), stacking=str(d["stacking"]), order=str(d["order"]),
-                         joint_names=tuple(str(j) for j in d["joint_names"]), default_pose=arr("default_pose"),
-                         mapping=str(d["mapping"]), action_offset=arr("action_offset"),
-                         action_scale=arr("action_scale"),
-                         action_clip=None if d["action_clip"] is None else float(d["action_clip"]),
-                         kp=arr("kp"), kd=arr("kd"), control_hz=float(d["control_hz"]),
-                         gait_period=None if d.get("gait_period") is None else float(d["gait_period"]),
-                         input_name=str(d.get("input_name", "obs")), output_name=str(d.get("output_name", "actions")),
-                         sources=tuple(d.get("sources", ())))
+
+            def arr(k: str) -> np.ndarray:
+                return np.asarray(d[k], dtype=float)
+
+            layout = cls(
+                name=str(d["name"]),
+                robot=str(d["robot"]),
+                terms=tuple((str(n), int(s)) for n, s in d["terms"]),
+                scales=tuple(tuple(float(v) for v in s) for s in d["scales"]),
+                clips=tuple(None if c is None else (float(c[0]), float(c[1])) for c in d["clips"]),
+                obs_clip=None if d["obs_clip"] is None else float(d["obs_clip"]),
+                history=int(d["history"]),
+                stacking=str(d["stacking"]),
+                order=str(d["order"]),
+                joint_names=tuple(str(j) for j in d["joint_names"]),
+                default_pose=arr("default_pose"),
+                mapping=str(d["mapping"]),
+                action_offset=arr("action_offset"),
+                action_scale=arr("action_scale"),
+                action_clip=None if d["action_clip"] is None else float(d["action_clip"]),
+                kp=arr("kp"),
+                kd=arr("kd"),
+                control_hz=float(d["control_hz"]),
+                gait_period=None if d.get("gait_period") is None else float(d["gait_period"]),
+                input_name=str(d.get("input_name", "obs")),
+                output_name=str(d.get("output_name", "actions")),
+                sources=tuple(d.get("sources", ())),
+            )
         except (KeyError, TypeError, ValueError, IndexError) as e:
             raise LayoutError(f"the file's unilegs.layout entry is malformed ({type(e).__name__}: {e})") from e
         layout.validate()
@@ -184,8 +212,9 @@ class PolicyLayout(Stacked):
         robot = list(desc.joint_names)
         unknown = [j for j in self.joint_names if j not in robot]
         if unknown:
-            raise LayoutError(f"layout {self.name}: joint(s) {unknown} not in robot {desc.name} "
-                              f"(its joints: {', '.join(robot)})")
+            raise LayoutError(
+                f"layout {self.name}: joint(s) {unknown} not in robot {desc.name} (its joints: {', '.join(robot)})"
+            )
         missing = [j for j in robot if j not in self.joint_names]
         if missing:
             raise LayoutError(f"layout {self.name}: robot {desc.name} joint(s) {missing} are not driven by the policy")
@@ -210,8 +239,10 @@ def layout_path(name_or_path: str | Path) -> Path:
     path = Path(name_or_path)
     if path.suffix != ".toml":
         if str(name_or_path) not in available_layouts():
-            raise LayoutError(f"unknown layout {name_or_path!r}; shipped: {', '.join(available_layouts())} "
-                              "(or pass the path of a .toml layout)")
+            raise LayoutError(
+                f"unknown layout {name_or_path!r}; shipped: {', '.join(available_layouts())} "
+                "(or pass the path of a .toml layout)"
+            )
         path = Path(str(resources.files(LAYOUTS_PACKAGE).joinpath("layouts", f"{name_or_path}.toml")))
     if not path.is_file():
         raise LayoutError(f"layout file not found: {path}")
@@ -229,10 +260,20 @@ def load_layout(name_or_path: str | Path) -> LayoutFile:
     return LayoutFile(raw, str(path))
 
 
-KEYS = {"name": set(), "summary": set(), "sources": set(), "control_hz": set(), "obs_clip": set(),
-        "gait_period": set(), "history": {"length", "stacking", "order"}, "terms": {"name", "scale", "clip"},
-        "joints": {"names", "default_pose"}, "action": {"mapping", "scale", "clip", "center", "range"},
-        "gains": {"kp", "kd"}, "io": {"input", "output"}}
+KEYS = {
+    "name": set(),
+    "summary": set(),
+    "sources": set(),
+    "control_hz": set(),
+    "obs_clip": set(),
+    "gait_period": set(),
+    "history": {"length", "stacking", "order"},
+    "terms": {"name", "scale", "clip"},
+    "joints": {"names", "default_pose"},
+    "action": {"mapping", "scale", "clip", "center", "range"},
+    "gains": {"kp", "kd"},
+    "io": {"input", "output"},
+}
 """Every key a layout file may hold (a set: the keys of that table)."""
 
 
@@ -252,7 +293,7 @@ class LayoutFile:
     def _per_joint(self, value, n: int, where: str, robot_value: np.ndarray | None) -> np.ndarray:
         if value == "robot":
             if robot_value is None:
-                raise LayoutError(f"{self.path}: {where} = \"robot\" needs joints.names = \"robot\"")
+                raise LayoutError(f'{self.path}: {where} = "robot" needs joints.names = "robot"')
             return np.array(robot_value, dtype=float)
         try:
             a = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
@@ -270,13 +311,17 @@ class LayoutFile:
 
     def _check_keys(self) -> None:
         """Unknown keys are refused, not ignored: a misspelt ``clip`` would otherwise silently not clip."""
+
         def check(table, allowed: set[str], where: str) -> None:
             if not isinstance(table, dict):
                 raise LayoutError(f"{self.path}: {where or 'the file'} must be a table")
             extra = sorted(set(table) - allowed)
             if extra:
-                raise LayoutError(f"{self.path}: unknown key(s) {extra} in {where or 'the top level'}; "
-                                  f"known: {', '.join(sorted(allowed))}")
+                raise LayoutError(
+                    f"{self.path}: unknown key(s) {extra} in {where or 'the top level'}; "
+                    f"known: {', '.join(sorted(allowed))}"
+                )
+
         check(self.raw, set(KEYS), "")
         for key, allowed in KEYS.items():
             if allowed and key in self.raw:
@@ -295,18 +340,20 @@ class LayoutFile:
         own = names == "robot"
         names = list(desc.joint_names) if own else names
         if not isinstance(names, list) or not all(isinstance(j, str) for j in names):
-            raise LayoutError(f"{self.path}: joints.names must be \"robot\" or a list of joint names")
+            raise LayoutError(f'{self.path}: joints.names must be "robot" or a list of joint names')
         n = len(names)
         # robot values in the policy's order only where the order is the robot's own (else they would be ambiguous)
         by_robot = (lambda a: np.asarray(a, dtype=float)) if own else (lambda a: None)
-        default_pose = self._per_joint(self._get(joints, "default_pose", "joints."), n, "joints.default_pose",
-                                       by_robot(desc.default_pose))
+        default_pose = self._per_joint(
+            self._get(joints, "default_pose", "joints."), n, "joints.default_pose", by_robot(desc.default_pose)
+        )
         terms, scales, clips = [], [], []
         for i, t in enumerate(self._get(raw, "terms", "")):
             name = self._get(t, "name", f"terms[{i}].")
             if name not in TERMS:
-                raise LayoutError(f"{self.path}: terms[{i}].name {name!r} is not a known term; "
-                                  f"known: {', '.join(TERMS)}")
+                raise LayoutError(
+                    f"{self.path}: terms[{i}].name {name!r} is not a known term; known: {', '.join(TERMS)}"
+                )
             size = TERMS[name].size or n
             scale = self._per_joint(t.get("scale", 1.0), size, f"terms[{i}].scale ({name})", None)
             clip = t.get("clip")
@@ -329,16 +376,29 @@ class LayoutFile:
         io = raw.get("io", {})
         try:
             layout = PolicyLayout(
-                name=str(self._get(raw, "name", "")), robot=desc.name, terms=tuple(terms), scales=tuple(scales),
-                clips=tuple(clips), obs_clip=None if raw.get("obs_clip") is None else float(raw["obs_clip"]),
-                history=int(hist.get("length", 1)), stacking=str(hist.get("stacking", "per_frame")),
-                order=str(hist.get("order", "oldest_first")), joint_names=tuple(names), default_pose=default_pose,
-                mapping=str(mapping), action_offset=offset, action_scale=scale,
-                action_clip=None if action.get("clip") is None else float(action["clip"]), kp=kp, kd=kd,
+                name=str(self._get(raw, "name", "")),
+                robot=desc.name,
+                terms=tuple(terms),
+                scales=tuple(scales),
+                clips=tuple(clips),
+                obs_clip=None if raw.get("obs_clip") is None else float(raw["obs_clip"]),
+                history=int(hist.get("length", 1)),
+                stacking=str(hist.get("stacking", "per_frame")),
+                order=str(hist.get("order", "oldest_first")),
+                joint_names=tuple(names),
+                default_pose=default_pose,
+                mapping=str(mapping),
+                action_offset=offset,
+                action_scale=scale,
+                action_clip=None if action.get("clip") is None else float(action["clip"]),
+                kp=kp,
+                kd=kd,
                 control_hz=float(desc.control_hz if control_hz == "robot" else control_hz),
                 gait_period=None if raw.get("gait_period") is None else float(raw["gait_period"]),
-                input_name=str(io.get("input", "obs")), output_name=str(io.get("output", "actions")),
-                sources=tuple(raw.get("sources", ())))
+                input_name=str(io.get("input", "obs")),
+                output_name=str(io.get("output", "actions")),
+                sources=tuple(raw.get("sources", ())),
+            )
         except (TypeError, ValueError) as e:
             raise LayoutError(f"{self.path}: {e}") from None
         try:
@@ -420,8 +480,9 @@ class LayoutObservation:
         if name == "base_lin_vel":
             v = self._lin_vel if self._lin_vel is not None else getattr(state, "base_lin_vel", None)
             if v is None:
-                raise LayoutError("the policy reads base_lin_vel: the backend's state has none and no fresh value "
-                                  "came from a source")
+                raise LayoutError(
+                    "the policy reads base_lin_vel: the backend's state has none and no fresh value came from a source"
+                )
             return v
         period = self.layout.gait_period
         if period is None:  # refused at load for a layout with gait_phase; here for the type checker
@@ -429,8 +490,9 @@ class LayoutObservation:
         phase = 2.0 * math.pi * ((self.steps * self.dt / period) % 1.0)  # gait_phase
         return np.array([math.sin(phase), math.cos(phase)])
 
-    def frame(self, state, command: np.ndarray, prev_action: np.ndarray,
-              base_lin_vel: np.ndarray | None = None) -> np.ndarray:
+    def frame(
+        self, state, command: np.ndarray, prev_action: np.ndarray, base_lin_vel: np.ndarray | None = None
+    ) -> np.ndarray:
         """The newest frame (F,), float64, from a state with ``gyro``, ``quat``, ``q``, ``dq`` (robot order) and,
         where the layout reads it, ``base_lin_vel`` (the argument, from an external source, else the state's);
         ``prev_action`` is in the policy's joint order."""

@@ -5,7 +5,8 @@ One builder serves training (``mujoco.batch``) and the sim HAL, so both simulate
 * a free-floating trunk body ``base`` (box collision geometry, the description's mass and inertia) with an ``imu`` site;
 * per leg the bodies ``{leg}_hip``, ``{leg}_thigh``, ``{leg}_calf``, hinge joints named as in the description, capsule
   links, a sphere foot geom and site ``{leg}_foot`` with a touch sensor ``{leg}_foot_touch``;
-* one torque ``motor`` actuator per joint (named like the joint, limited to the torque limit): the PD law runs in our code
+* one torque ``motor`` actuator per joint (named like the joint, limited to the torque limit): the PD law runs in our
+  code
   at every physics step, exactly as a motor driver runs it (``unilegs.contract.pd_torque``);
 * sensors ``imu_quat`` (framequat), ``imu_gyro``, ``imu_acc`` at the IMU site;
 * a flat floor by default or a height field on request; physics at the description's rate (200 Hz);
@@ -61,8 +62,13 @@ def _add_floor(spec: mujoco.MjSpec, terrain: HeightField | None) -> None:
     lo = min(float(h.min()), 0.0)
     zmax = terrain.max_height
     half = terrain.size / 2.0
-    spec.add_hfield(name="terrain", size=[half, half, zmax, 0.1], nrow=h.shape[0], ncol=h.shape[1],
-                    userdata=((h - lo) / zmax).ravel().tolist())
+    spec.add_hfield(
+        name="terrain",
+        size=[half, half, zmax, 0.1],
+        nrow=h.shape[0],
+        ncol=h.shape[1],
+        userdata=((h - lo) / zmax).ravel().tolist(),
+    )
     world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="terrain", pos=[0, 0, lo], **common)
 
 
@@ -71,23 +77,44 @@ def _add_leg(base: mujoco.MjsBody, leg: LegSpec, knee_collision: bool) -> None:
     link_r = 0.25 * leg.foot_radius + 0.01
 
     def joint(body: mujoco.MjsBody, j) -> None:
-        body.add_joint(name=j.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=list(j.axis), range=[j.lower, j.upper],
-                       armature=j.armature, damping=j.damping, frictionloss=j.frictionloss)
+        body.add_joint(
+            name=j.name,
+            type=mujoco.mjtJoint.mjJNT_HINGE,
+            axis=list(j.axis),
+            range=[j.lower, j.upper],
+            armature=j.armature,
+            damping=j.damping,
+            frictionloss=j.frictionloss,
+        )
 
     hip = base.add_body(name=f"{leg.name}_hip", pos=list(leg.origin))
     hip.mass, hip.inertia, hip.ipos = leg.hip_mass, [2 / 5 * leg.hip_mass * 0.04**2] * 3, [0, 0, 0]
     hip.explicitinertial = True
     joint(hip, hip_j)
-    hip.add_geom(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.04, 0.02], quat=[0.7071068, 0, 0.7071068, 0],
-                 contype=0, conaffinity=0, group=1, mass=0)
+    hip.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.04, 0.02],
+        quat=[0.7071068, 0, 0.7071068, 0],
+        contype=0,
+        conaffinity=0,
+        group=1,
+        mass=0,
+    )
 
     thigh = hip.add_body(name=f"{leg.name}_thigh", pos=list(leg.hip_to_thigh))
     thigh.mass, thigh.ipos = leg.thigh_mass, [0, 0, -leg.thigh_length / 2]
     thigh.inertia = _capsule_inertia(leg.thigh_mass, leg.thigh_length, link_r)
     thigh.explicitinertial = True
     joint(thigh, thigh_j)
-    thigh.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, -leg.thigh_length], size=[link_r, 0, 0],
-                   contype=0, conaffinity=0, group=1, mass=0)
+    thigh.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, 0, 0, 0, -leg.thigh_length],
+        size=[link_r, 0, 0],
+        contype=0,
+        conaffinity=0,
+        group=1,
+        mass=0,
+    )
 
     calf = thigh.add_body(name=f"{leg.name}_calf", pos=[0, 0, -leg.thigh_length])
     m = leg.calf_mass + leg.foot_mass  # the foot is rigidly part of the calf
@@ -95,21 +122,49 @@ def _add_leg(base: mujoco.MjsBody, leg: LegSpec, knee_collision: bool) -> None:
     calf.inertia = _capsule_inertia(m, leg.calf_length, link_r)
     calf.explicitinertial = True
     joint(calf, calf_j)
-    calf.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, 0, 0, -leg.calf_length],
-                  size=[0.7 * link_r, 0, 0], contype=0, conaffinity=0, group=1, mass=0)
+    calf.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, 0, 0, 0, -leg.calf_length],
+        size=[0.7 * link_r, 0, 0],
+        contype=0,
+        conaffinity=0,
+        group=1,
+        mass=0,
+    )
     if knee_collision:
-        calf.add_geom(name=f"{leg.name}_knee", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[link_r, 0, 0],
-                      contype=0, conaffinity=1, condim=1, mass=0)
-    calf.add_geom(name=leg.foot_name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[leg.foot_radius, 0, 0],
-                  pos=[0, 0, -leg.calf_length], contype=0, conaffinity=1, condim=3, mass=0)
+        calf.add_geom(
+            name=f"{leg.name}_knee",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[link_r, 0, 0],
+            contype=0,
+            conaffinity=1,
+            condim=1,
+            mass=0,
+        )
+    calf.add_geom(
+        name=leg.foot_name,
+        type=mujoco.mjtGeom.mjGEOM_SPHERE,
+        size=[leg.foot_radius, 0, 0],
+        pos=[0, 0, -leg.calf_length],
+        contype=0,
+        conaffinity=1,
+        condim=3,
+        mass=0,
+    )
     calf.add_site(name=leg.foot_name, pos=[0, 0, -leg.calf_length], size=[leg.foot_radius * 1.2, 0, 0])
 
 
-def _add_actuators_and_sensors(spec: mujoco.MjSpec, desc: RobotDescription, joint_names: list[str],
-                               imu_site: str, foot_sites: list[str] | None) -> None:
+def _add_actuators_and_sensors(
+    spec: mujoco.MjSpec, desc: RobotDescription, joint_names: list[str], imu_site: str, foot_sites: list[str] | None
+) -> None:
     for name, j in zip(joint_names, desc.joints, strict=True):
-        spec.add_actuator(name=j.name, target=name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
-                          ctrlrange=[-j.torque_limit, j.torque_limit], ctrllimited=True)
+        spec.add_actuator(
+            name=j.name,
+            target=name,
+            trntype=mujoco.mjtTrn.mjTRN_JOINT,
+            ctrlrange=[-j.torque_limit, j.torque_limit],
+            ctrllimited=True,
+        )
     s = mujoco.mjtSensor
     site = mujoco.mjtObj.mjOBJ_SITE
     spec.add_sensor(name="imu_quat", type=s.mjSENS_FRAMEQUAT, objtype=site, objname=imu_site)
@@ -128,8 +183,12 @@ def _set_options(spec: mujoco.MjSpec, desc: RobotDescription) -> None:
     spec.option.ls_iterations = 20
 
 
-def home_qpos(desc: RobotDescription, model: mujoco.MjModel | None = None, joint_names: list[str] | None = None,
-              height: float | None = None) -> np.ndarray:
+def home_qpos(
+    desc: RobotDescription,
+    model: mujoco.MjModel | None = None,
+    joint_names: list[str] | None = None,
+    height: float | None = None,
+) -> np.ndarray:
     """The standing configuration: trunk at ``base_height`` (+ a small drop), joints at the default pose."""
     z = desc.base_height + 0.02 if height is None else height
     if model is None:
@@ -141,7 +200,9 @@ def home_qpos(desc: RobotDescription, model: mujoco.MjModel | None = None, joint
     return qpos
 
 
-def build_spec(desc: RobotDescription, terrain: HeightField | None = None, knee_collision: bool = True) -> mujoco.MjSpec:
+def build_spec(
+    desc: RobotDescription, terrain: HeightField | None = None, knee_collision: bool = True
+) -> mujoco.MjSpec:
     """The editable model of a description (compile it with ``.compile()``, or use ``build_model``)."""
     spec = mujoco.MjSpec()
     spec.modelname = desc.name
@@ -153,8 +214,15 @@ def build_spec(desc: RobotDescription, terrain: HeightField | None = None, knee_
     base.add_freejoint(name="root")
     base.mass, base.inertia, base.ipos = desc.trunk_mass, list(desc.trunk_inertia), list(desc.trunk_com)
     base.explicitinertial = True
-    base.add_geom(name="trunk", type=mujoco.mjtGeom.mjGEOM_BOX, size=[s / 2 for s in desc.trunk_size],
-                  contype=0, conaffinity=1, condim=3, mass=0)
+    base.add_geom(
+        name="trunk",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[s / 2 for s in desc.trunk_size],
+        contype=0,
+        conaffinity=1,
+        condim=3,
+        mass=0,
+    )
     base.add_site(name="imu", pos=list(desc.imu_pos))
     for leg in desc.legs:
         _add_leg(base, leg, knee_collision)
@@ -163,15 +231,17 @@ def build_spec(desc: RobotDescription, terrain: HeightField | None = None, knee_
     return spec
 
 
-def build_model(desc: RobotDescription, terrain: HeightField | None = None, knee_collision: bool = True
-                ) -> mujoco.MjModel:
+def build_model(
+    desc: RobotDescription, terrain: HeightField | None = None, knee_collision: bool = True
+) -> mujoco.MjModel:
     """Compile the description's model."""
     return build_spec(desc, terrain, knee_collision).compile()
 
 
-def _fit_our_interfaces(spec: mujoco.MjSpec, desc: RobotDescription, base: mujoco.MjsBody, joints: list[str],
-                        imu: str) -> mujoco.MjSpec:
-    """Give a foreign model our IMU site (where it has none), torque motors and sensors (feet where it has the sites)."""
+def _fit_our_interfaces(
+    spec: mujoco.MjSpec, desc: RobotDescription, base: mujoco.MjsBody, joints: list[str], imu: str
+) -> mujoco.MjSpec:
+    """Give a foreign model our IMU site (where it has none), torque motors and sensors (feet: where it has sites)."""
     if spec.site(imu) is None:
         base.add_site(name=imu, pos=list(desc.imu_pos))
     foot_sites = [leg.foot_name for leg in desc.legs]
@@ -254,8 +324,11 @@ def _drop_missing_meshes(spec: mujoco.MjSpec, path, note) -> None:
     from pathlib import Path
 
     base = Path(spec.modelfiledir or Path(path).parent) / (spec.meshdir or "")
-    gone = {m.name: m.file for m in spec.meshes
-            if m.file and not (Path(m.file) if Path(m.file).is_absolute() else base / m.file).is_file()}
+    gone = {
+        m.name: m.file
+        for m in spec.meshes
+        if m.file and not (Path(m.file) if Path(m.file).is_absolute() else base / m.file).is_file()
+    }
     if not gone:
         return
     geoms = [g for g in spec.geoms if g.meshname in gone]
@@ -265,16 +338,20 @@ def _drop_missing_meshes(spec: mujoco.MjSpec, path, note) -> None:
     for m in [m for m in spec.meshes if m.name in gone]:
         spec.delete(m)
     extra = f", {colliding} of them colliding (contacts change)" if colliding else ""
-    note(f"{path}: {len(gone)} mesh file(s) not found (e.g. {next(iter(gone.values()))}): dropped them and the "
-         f"{len(geoms)} geom(s) that use them{extra}")
+    note(
+        f"{path}: {len(gone)} mesh file(s) not found (e.g. {next(iter(gone.values()))}): dropped them and the "
+        f"{len(geoms)} geom(s) that use them{extra}"
+    )
 
 
 def free_body(spec: mujoco.MjSpec, where: str) -> mujoco.MjsBody:
     """The one body with a free joint: the floating trunk."""
     free = [j for j in spec.joints if j.type == mujoco.mjtJoint.mjJNT_FREE]
     if len(free) != 1:
-        raise DescriptionError(f"{where}: {'no' if not free else len(free)} free joint(s); a legged robot needs "
-                               "exactly one, on its trunk (<freejoint/> in the trunk body)")
+        raise DescriptionError(
+            f"{where}: {'no' if not free else len(free)} free joint(s); a legged robot needs "
+            "exactly one, on its trunk (<freejoint/> in the trunk body)"
+        )
     return free[0].parent
 
 
@@ -299,8 +376,10 @@ def fit_spec(spec: mujoco.MjSpec, desc: RobotDescription, where: str) -> tuple[m
         joints = [desc.menagerie["joint_format"].format(leg=j.leg, joint=j.kind) for j in desc.joints]
     missing = [n for n in joints if n not in have]
     if missing:
-        raise DescriptionError(f"{path}: no hinge joint(s) {', '.join(missing)} for robot {desc.name}; the model has "
-                               f"{', '.join(sorted(have)) or 'none'} (joints are mapped by name)")
+        raise DescriptionError(
+            f"{path}: no hinge joint(s) {', '.join(missing)} for robot {desc.name}; the model has "
+            f"{', '.join(sorted(have)) or 'none'} (joints are mapped by name)"
+        )
     for el in list(spec.actuators) + list(spec.sensors) + list(spec.keys):
         spec.delete(el)  # position servos would fight our PD; sensor and keyframe names/sizes are ours to set
     _set_options(spec, desc)

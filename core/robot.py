@@ -31,8 +31,7 @@ JOINT_MARGIN = 0.05
 """rad the runtime keeps joint targets clear of each mechanical limit (``unilegs.contract.TargetLimits``)."""
 
 
-def target_bounds(lower: np.ndarray, upper: np.ndarray, margin: float = JOINT_MARGIN
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def target_bounds(lower: np.ndarray, upper: np.ndarray, margin: float = JOINT_MARGIN) -> tuple[np.ndarray, np.ndarray]:
     """The joint range minus the margin, never squeezing a short range by more than a quarter of its half-width."""
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     m = np.minimum(margin, 0.25 * 0.5 * (upper - lower))
@@ -261,8 +260,9 @@ class _Fields:
             raise DescriptionError(f"{self._key(key)} must be a non-empty string, got {v!r}")
         return v
 
-    def number(self, key: str, default: Any = ..., *, positive: bool = False, nonneg: bool = False,
-               hi: float | None = None) -> float:
+    def number(
+        self, key: str, default: Any = ..., *, positive: bool = False, nonneg: bool = False, hi: float | None = None
+    ) -> float:
         v = self.get(key, default)
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise DescriptionError(f"{self._key(key)} must be a finite number, got {v!r}")
@@ -274,13 +274,15 @@ class _Fields:
             raise DescriptionError(f"{self._key(key)} = {v!r} is beyond any legged robot (at most {hi:g})")
         return float(v)
 
-    def vector3(self, key: str, default: Any = ..., *, positive: bool = False,
-                bound: float | None = None) -> tuple[float, float, float]:
+    def vector3(
+        self, key: str, default: Any = ..., *, positive: bool = False, bound: float | None = None
+    ) -> tuple[float, float, float]:
         x, y, z = self.vector(key, 3, default, positive=positive, bound=bound)
         return x, y, z
 
-    def vector(self, key: str, n: int, default: Any = ..., *, positive: bool = False,
-               bound: float | None = None) -> tuple[float, ...]:
+    def vector(
+        self, key: str, n: int, default: Any = ..., *, positive: bool = False, bound: float | None = None
+    ) -> tuple[float, ...]:
         v = self.get(key, default)
         ok = isinstance(v, list | tuple) and len(v) == n
         ok = ok and all(not isinstance(x, bool) and isinstance(x, int | float) and math.isfinite(x) for x in v)
@@ -289,8 +291,9 @@ class _Fields:
         if positive and any(x <= 0 for x in v):
             raise DescriptionError(f"{self._key(key)} must be all > 0, got {v!r}")
         if bound is not None and any(abs(x) > bound for x in v):
-            raise DescriptionError(f"{self._key(key)} = {v!r} is beyond any legged robot (each at most {bound:g} "
-                                   "in magnitude)")
+            raise DescriptionError(
+                f"{self._key(key)} = {v!r} is beyond any legged robot (each at most {bound:g} in magnitude)"
+            )
         return tuple(float(x) for x in v)
 
     def table(self, key: str, default: Any = ...) -> _Fields:
@@ -324,20 +327,28 @@ def parse_robot(raw: dict, path: str = "<memory>") -> RobotDescription:
         raise DescriptionError("legs must be an array of at least 2 [[legs]] tables")
     legs = []
     for i, raw_leg in enumerate(raw_legs):
-        legs.append(_parse_leg(_Fields(raw_leg, f"legs[{i}]", top.registry), leg_defaults, kinds, joint_order,
-                               name_format))
+        legs.append(
+            _parse_leg(_Fields(raw_leg, f"legs[{i}]", top.registry), leg_defaults, kinds, joint_order, name_format)
+        )
     names = [j.name for leg in legs for j in leg.joints]
     if len(set(names)) != len(names):
         raise DescriptionError("joint names are not unique (check legs[].name and joint_name_format)")
 
     commands = top.table("commands", {})
-    command_ranges = {k: _interval(commands, k, d, bound=10.0) for k, d in
-                      (("vx", [-1.0, 1.0]), ("vy", [-0.5, 0.5]), ("wz", [-1.0, 1.0]))}
+    command_ranges = {
+        k: _interval(commands, k, d, bound=10.0)
+        for k, d in (("vx", [-1.0, 1.0]), ("vy", [-0.5, 0.5]), ("wz", [-1.0, 1.0]))
+    }
     menagerie = top.get("menagerie", None)
     if menagerie is not None:
         m = _Fields(menagerie, "menagerie")
-        menagerie = {"robot": m.string("robot"), "entry": m.string("entry"), "base_body": m.string("base_body"),
-                     "imu_site": m.string("imu_site", "imu"), "joint_format": m.string("joint_format", name_format)}
+        menagerie = {
+            "robot": m.string("robot"),
+            "entry": m.string("entry"),
+            "base_body": m.string("base_body"),
+            "imu_site": m.string("imu_site", "imu"),
+            "joint_format": m.string("joint_format", name_format),
+        }
 
     physics_hz = control.number("physics_hz", 200.0, positive=True, hi=10_000.0)
     control_hz = control.number("control_hz", 50.0, positive=True, hi=1000.0)
@@ -383,11 +394,14 @@ def _name_format(fmt: str) -> str:
     try:
         fields = [f for _, f, _, _ in Formatter().parse(fmt) if f is not None]
     except ValueError as e:
-        raise DescriptionError(f"joint_name_format {fmt!r} is not a valid format string ({e}); "
-                               "write it like '{leg}_{joint}_joint'") from None
+        raise DescriptionError(
+            f"joint_name_format {fmt!r} is not a valid format string ({e}); write it like '{{leg}}_{{joint}}_joint'"
+        ) from None
     if sorted(fields) != ["joint", "leg"]:
-        raise DescriptionError(f"joint_name_format {fmt!r} must contain {{leg}} and {{joint}} once each and no other "
-                               f"field (found {fields}); write it like '{{leg}}_{{joint}}_joint'")
+        raise DescriptionError(
+            f"joint_name_format {fmt!r} must contain {{leg}} and {{joint}} once each and no other "
+            f"field (found {fields}); write it like '{{leg}}_{{joint}}_joint'"
+        )
     try:
         fmt.format(leg="FR", joint="hip")
     except (ValueError, KeyError, IndexError, AttributeError) as e:  # a format spec such as {leg:d}
@@ -395,8 +409,9 @@ def _name_format(fmt: str) -> str:
     return fmt
 
 
-def _parse_leg(f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_order: list[str],
-               name_format: str) -> LegSpec:
+def _parse_leg(
+    f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_order: list[str], name_format: str
+) -> LegSpec:
     """One [[legs]] entry; geometry falls back to the shared [leg] table, mirrored in y for right-side legs."""
     name = f.string("name")
     origin = f.vector3("origin", bound=MAX_LENGTH)
@@ -427,35 +442,49 @@ def _parse_leg(f: _Fields, defaults: _Fields, kinds: dict[str, _Fields], joint_o
             a_lo, a_hi = lower, upper
             a_field = f"{f.where} {kind} action range"
         if not (lower <= a_lo < a_hi <= upper):
-            raise DescriptionError(f"{a_field} = {[a_lo, a_hi]} is not inside the {kind} joint range "
-                                   f"{[lower, upper]}")
+            raise DescriptionError(f"{a_field} = {[a_lo, a_hi]} is not inside the {kind} joint range {[lower, upper]}")
         t_lo, t_hi = (float(b) for b in target_bounds(np.array(lower), np.array(upper)))
         if a_lo < t_lo - 1e-9 or a_hi > t_hi + 1e-9:  # the runtime would clamp the ends of the policy's range
-            raise DescriptionError(f"{a_field} = {[a_lo, a_hi]} reaches into the runtime's {JOINT_MARGIN} rad joint "
-                                   f"margin: keep it inside [{t_lo:.4f}, {t_hi:.4f}] for the {kind} range "
-                                   f"{[lower, upper]}")
+            raise DescriptionError(
+                f"{a_field} = {[a_lo, a_hi]} reaches into the runtime's {JOINT_MARGIN} rad joint "
+                f"margin: keep it inside [{t_lo:.4f}, {t_hi:.4f}] for the {kind} range "
+                f"{[lower, upper]}"
+            )
         if not lower <= default <= upper:
-            raise DescriptionError(f"{f.where}.default_pose[{k}] = {default} is outside the {kind} joint range "
-                                   f"{[lower, upper]}")
+            raise DescriptionError(
+                f"{f.where}.default_pose[{k}] = {default} is outside the {kind} joint range {[lower, upper]}"
+            )
         axis = jt.vector3("axis")
         if abs(np.linalg.norm(axis) - 1.0) > 1e-6:
             raise DescriptionError(f"joint_types.{kind}.axis must be a unit vector, got {list(axis)}")
-        joints.append(JointSpec(
-            name=name_format.format(leg=name, joint=kind), leg=name, kind=kind, axis=axis,
-            lower=lower, upper=upper,
-            torque_limit=jt.number("torque_limit", positive=True, hi=10_000.0),
-            velocity_limit=jt.number("velocity_limit", positive=True, hi=1000.0),
-            default=default, action_lower=a_lo, action_upper=a_hi,
-            armature=jt.number("armature", 0.01, nonneg=True, hi=100.0),
-            damping=jt.number("damping", 0.0, nonneg=True, hi=1000.0),
-            frictionloss=jt.number("frictionloss", 0.0, nonneg=True, hi=1000.0),
-        ))
+        joints.append(
+            JointSpec(
+                name=name_format.format(leg=name, joint=kind),
+                leg=name,
+                kind=kind,
+                axis=axis,
+                lower=lower,
+                upper=upper,
+                torque_limit=jt.number("torque_limit", positive=True, hi=10_000.0),
+                velocity_limit=jt.number("velocity_limit", positive=True, hi=1000.0),
+                default=default,
+                action_lower=a_lo,
+                action_upper=a_hi,
+                armature=jt.number("armature", 0.01, nonneg=True, hi=100.0),
+                damping=jt.number("damping", 0.0, nonneg=True, hi=1000.0),
+                frictionloss=jt.number("frictionloss", 0.0, nonneg=True, hi=1000.0),
+            )
+        )
     return LegSpec(
-        name=name, origin=origin, hip_to_thigh=hip_to_thigh,
+        name=name,
+        origin=origin,
+        hip_to_thigh=hip_to_thigh,
         thigh_length=geom("thigh_length", positive=True, hi=MAX_LENGTH),
         calf_length=geom("calf_length", positive=True, hi=MAX_LENGTH),
         foot_radius=geom("foot_radius", positive=True, hi=1.0),
-        hip_mass=geom("hip_mass", positive=True, hi=MAX_MASS), thigh_mass=geom("thigh_mass", positive=True, hi=MAX_MASS),
-        calf_mass=geom("calf_mass", positive=True, hi=MAX_MASS), foot_mass=geom("foot_mass", positive=True, hi=MAX_MASS),
+        hip_mass=geom("hip_mass", positive=True, hi=MAX_MASS),
+        thigh_mass=geom("thigh_mass", positive=True, hi=MAX_MASS),
+        calf_mass=geom("calf_mass", positive=True, hi=MAX_MASS),
+        foot_mass=geom("foot_mass", positive=True, hi=MAX_MASS),
         joints=tuple(joints),
     )

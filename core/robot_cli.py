@@ -18,29 +18,33 @@ import sys
 import tempfile
 from pathlib import Path
 
+from unilegs.checks import OneLineParser
 from unilegs.robot import JOINT_MARGIN, DescriptionError, RobotDescription, load_robot, target_bounds
 
 EXIT_OK, EXIT_LOOK, EXIT_USAGE = 0, 1, 2
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str):
-        self.exit(EXIT_USAGE, f"{self.prog}: {message} (see {self.prog} --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = _OneLineParser(prog="unilegs-robot", description=__doc__.split("\n\n")[0],
-                       formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
+    p = OneLineParser(
+        prog="unilegs-robot",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 1)[1],
+    )
+    sub = p.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
     i = sub.add_parser("import", help="derive a description (TOML) from an MJCF or URDF model")
     i.add_argument("model", help="MJCF (.xml, a robot or a scene) or URDF (.urdf) file")
     i.add_argument("-o", "--output", help="description to write (default: <name>.toml here)")
-    i.add_argument("--pose", help="default pose: ABDUCTION,THIGH,KNEE for every leg (abduction sign flipped on right "
-                                  "legs) or 3 numbers per leg in the model's leg order (default: keyframe 'home')")
+    i.add_argument(
+        "--pose",
+        help="default pose: ABDUCTION,THIGH,KNEE for every leg (abduction sign flipped on right "
+        "legs) or 3 numbers per leg in the model's leg order (default: keyframe 'home')",
+    )
     i.add_argument("--name", help="robot name (default: the model's)")
     i.add_argument("--torque-limit", type=float, help="N m, for joints whose actuators give none")
-    i.add_argument("--velocity-limit", type=float, default=30.0, help="rad/s, every joint (an MJCF has none; "
-                                                                      "default 30)")
+    i.add_argument(
+        "--velocity-limit", type=float, default=30.0, help="rad/s, every joint (an MJCF has none; default 30)"
+    )
     i.add_argument("--kp", type=float, default=20.0, help="policy PD stiffness (default 20, the paper's)")
     i.add_argument("--kd", type=float, default=0.5, help="policy PD damping (default 0.5)")
     i.add_argument("--stand-kp", type=float, default=60.0, help="stand-up stiffness (default 60, Go2's)")
@@ -79,29 +83,46 @@ def import_main(args) -> int:
     from unilegs.checks import number
     from unilegs.robot_import import import_robot
 
-    for flag, v, hi in (("--velocity-limit", args.velocity_limit, 1000.0), ("--kp", args.kp, 10_000.0),
-                        ("--kd", args.kd, 1000.0), ("--stand-kp", args.stand_kp, 10_000.0),
-                        ("--stand-kd", args.stand_kd, 1000.0)):
+    for flag, v, hi in (
+        ("--velocity-limit", args.velocity_limit, 1000.0),
+        ("--kp", args.kp, 10_000.0),
+        ("--kd", args.kd, 1000.0),
+        ("--stand-kp", args.stand_kp, 10_000.0),
+        ("--stand-kd", args.stand_kd, 1000.0),
+    ):
         number(flag, v, 0.0, hi, lo_open=True)
     if args.torque_limit is not None:
         number("--torque-limit", args.torque_limit, 0.0, 10_000.0, lo_open=True, unit="N m")
     pose = _pose(args.pose)
     if args.output is not None:  # an unwritable or existing output is refused before the model is read
         _check_output(Path(args.output), args.force)
-    raw, desc, notes = import_robot(args.model, pose, args.name, args.torque_limit, args.velocity_limit, args.kp,
-                                    args.kd, args.stand_kp, args.stand_kd,
-                                    note=lambda s: print(f"unilegs-robot: note: {s}", file=sys.stderr))
+    raw, desc, notes = import_robot(
+        args.model,
+        pose,
+        args.name,
+        args.torque_limit,
+        args.velocity_limit,
+        args.kp,
+        args.kd,
+        args.stand_kp,
+        args.stand_kd,
+        note=lambda s: print(f"unilegs-robot: note: {s}", file=sys.stderr),
+    )
     out = Path(args.output or f"{desc.name}.toml")
     _check_output(out, args.force)
-    header = [f"# {desc.name}: imported from {args.model} by unilegs-robot import.",
-              "# Derived from the model: legs, joint axes and ranges, link lengths, masses, trunk inertia (diagonal "
-              "in trunk axes), foot radius,",
-              "# torque limits (actuator force ranges), default pose (" + ("--pose" if pose else "keyframe") +
-              f"), base height (a 5 s stand on the model: {desc.base_height:.4f} m).",
-              f"# Assumed (flags): velocity limit {args.velocity_limit} rad/s, policy kp {args.kp} / kd {args.kd}, "
-              f"stand kp {args.stand_kp} / kd {args.stand_kd};",
-              "# action ranges: the training quadrupeds' spans around the default pose, inside the runtime's joint "
-              "margin.", *(f"# note: {n}" for n in notes), ""]
+    header = [
+        f"# {desc.name}: imported from {args.model} by unilegs-robot import.",
+        "# Derived from the model: legs, joint axes and ranges, link lengths, masses, trunk inertia (diagonal "
+        "in trunk axes), foot radius,",
+        "# torque limits (actuator force ranges), default pose ("
+        + ("--pose" if pose else "keyframe")
+        + f"), base height (a 5 s stand on the model: {desc.base_height:.4f} m).",
+        f"# Assumed (flags): velocity limit {args.velocity_limit} rad/s, policy kp {args.kp} / kd {args.kd}, "
+        f"stand kp {args.stand_kp} / kd {args.stand_kd};",
+        "# action ranges: the training quadrupeds' spans around the default pose, inside the runtime's joint margin.",
+        *(f"# note: {n}" for n in notes),
+        "",
+    ]
     text = "\n".join(header) + tomli_w.dumps(raw)
     fd, tmp = tempfile.mkstemp(dir=out.parent, prefix=f".{out.stem}.", suffix=".toml")
     try:  # written beside the target, checked by the loader, then renamed: never a half-written description
@@ -113,9 +134,11 @@ def import_main(args) -> int:
         if os.path.exists(tmp):
             os.unlink(tmp)
     urdf = Path(args.model).suffix.lower() == ".urdf"  # --model runs MJCF files with a free joint, not a URDF
-    print(f"unilegs-robot: wrote {out}: {desc.num_legs} legs, {desc.num_joints} joints, {desc.total_mass:.2f} kg, "
-          f"base height {desc.base_height:.3f} m; next: unilegs-robot check {out}"
-          + ("" if urdf else f" --model {args.model}"))
+    print(
+        f"unilegs-robot: wrote {out}: {desc.num_legs} legs, {desc.num_joints} joints, {desc.total_mass:.2f} kg, "
+        f"base height {desc.base_height:.3f} m; next: unilegs-robot check {out}"
+        + ("" if urdf else f" --model {args.model}")
+    )
     return EXIT_OK
 
 
@@ -137,9 +160,11 @@ def check_main(args) -> int:
         from unilegs.mjcf import load_mjcf_model
 
         model = load_mjcf_model(args.model, desc)
-    print(f"{desc.name}: {desc.num_legs} legs, {desc.num_joints} joints, {desc.total_mass:.2f} kg, base height "
-          f"{desc.base_height:.3f} m, kp {desc.kp:g} / kd {desc.kd:g}, stand kp {desc.stand_kp:g} / "
-          f"kd {desc.stand_kd:g}")
+    print(
+        f"{desc.name}: {desc.num_legs} legs, {desc.num_joints} joints, {desc.total_mass:.2f} kg, base height "
+        f"{desc.base_height:.3f} m, kp {desc.kp:g} / kd {desc.kd:g}, stand kp {desc.stand_kp:g} / "
+        f"kd {desc.stand_kd:g}"
+    )
     look = margins(desc)
     look += stands(desc, model, args.model)
     print("nothing to look at" if not look else f"{look} thing(s) to look at (LOOK above)")
@@ -153,14 +178,22 @@ def margins(desc: RobotDescription) -> int:
     print(f"action ranges inside the runtime's joint margin ({JOINT_MARGIN} rad; targets beyond are clamped):")
     look = 0
     for k, j in enumerate(desc.joints):
-        clear = max(min(a_lo[k] - lo[k], hi[k] - a_hi[k]), 0.0) if min(a_lo[k] - lo[k], hi[k] - a_hi[k]) > -1e-9 \
-            else min(a_lo[k] - lo[k], hi[k] - a_hi[k])  # an end exactly at the bound is inside (float noise)
+        clear = (
+            max(min(a_lo[k] - lo[k], hi[k] - a_hi[k]), 0.0)
+            if min(a_lo[k] - lo[k], hi[k] - a_hi[k]) > -1e-9
+            else min(a_lo[k] - lo[k], hi[k] - a_hi[k])
+        )  # an end exactly at the bound is inside (float noise)
         inside = a_lo[k] <= j.default <= a_hi[k]
-        flag = "" if clear >= 0 and inside else "  LOOK: " + ("reaches the margin" if clear < 0 else
-                                                             "default pose outside the action range")
+        flag = (
+            ""
+            if clear >= 0 and inside
+            else "  LOOK: " + ("reaches the margin" if clear < 0 else "default pose outside the action range")
+        )
         look += bool(flag)
-        print(f"  {j.name:<24} range [{j.lower:+.3f}, {j.upper:+.3f}]  action [{a_lo[k]:+.3f}, {a_hi[k]:+.3f}]  "
-              f"clear {clear:.3f}  default {j.default:+.3f}{flag}")
+        print(
+            f"  {j.name:<24} range [{j.lower:+.3f}, {j.upper:+.3f}]  action [{a_lo[k]:+.3f}, {a_hi[k]:+.3f}]  "
+            f"clear {clear:.3f}  default {j.default:+.3f}{flag}"
+        )
     return look
 
 
@@ -186,8 +219,10 @@ def stands(desc: RobotDescription, model, model_path) -> int:
             elif gains == "policy" and sag:
                 flag = "  (sinks at the policy gains: a policy must hold it up; the heavy training robots do too)"
             look += flag.startswith("  LOOK")
-            print(f"  {label:<10} {gains:<6} kp {kp:g} kd {kd:g}: {r.lowest:.3f}-{r.highest:.3f} m "
-                  f"(base height {desc.base_height:.3f}), tilt {r.tilt_deg:.1f} deg{flag}")
+            print(
+                f"  {label:<10} {gains:<6} kp {kp:g} kd {kd:g}: {r.lowest:.3f}-{r.highest:.3f} m "
+                f"(base height {desc.base_height:.3f}), tilt {r.tilt_deg:.1f} deg{flag}"
+            )
     return look
 
 

@@ -51,10 +51,18 @@ as a joint_range limit) by float rounding at every tick it is reached (the shipp
 BENT_NOTE_RAD = math.radians(2.0)
 
 
-def import_robot(path: str | Path, pose: Sequence[float] | None = None, name: str | None = None,
-                 torque_limit: float | None = None, velocity_limit: float = 30.0, kp: float = 20.0,
-                 kd: float = 0.5, stand_kp: float = 60.0, stand_kd: float = 3.0,
-                 note: Callable[[str], None] = print) -> tuple[dict, RobotDescription, list[str]]:
+def import_robot(
+    path: str | Path,
+    pose: Sequence[float] | None = None,
+    name: str | None = None,
+    torque_limit: float | None = None,
+    velocity_limit: float = 30.0,
+    kp: float = 20.0,
+    kd: float = 0.5,
+    stand_kp: float = 60.0,
+    stand_kd: float = 3.0,
+    note: Callable[[str], None] = print,
+) -> tuple[dict, RobotDescription, list[str]]:
     """Derive a description from ``path``; returns (the TOML document, the parsed description, notes)."""
     path = Path(path)
     notes: list[str] = []
@@ -70,14 +78,18 @@ def import_robot(path: str | Path, pose: Sequence[float] | None = None, name: st
     model = compile_spec(spec, str(path))
     r = _Reader(model, str(path), add)
     raw = r.document(pose, name or _name(spec, path), torque_limit, velocity_limit, kp, kd, stand_kp, stand_kd)
-    raw["sources"] = [f"{path.name} (sha256 {hashlib.sha256(path.read_bytes()).hexdigest()[:16]}): derived by "
-                      "unilegs-robot import (unilegs.robot_import); base height measured by a 5 s stand on it"]
+    raw["sources"] = [
+        f"{path.name} (sha256 {hashlib.sha256(path.read_bytes()).hexdigest()[:16]}): derived by "
+        "unilegs-robot import (unilegs.robot_import); base height measured by a 5 s stand on it"
+    ]
     desc = parse_robot(raw, str(path))
     fitted, joints = fit_spec(spec, desc, str(path))
     result = stand(compile_spec(fitted, str(path)), desc, joints)
     if not result.upright or result.height < 0.5 * desc.base_height:
-        add(f"{path}: the stand in the default pose did not hold (trunk {result.height:.3f} m, tilt "
-            f"{result.tilt_deg:.0f} deg): check the pose (--pose) and the stand gains")
+        add(
+            f"{path}: the stand in the default pose did not hold (trunk {result.height:.3f} m, tilt "
+            f"{result.tilt_deg:.0f} deg): check the pose (--pose) and the stand gains"
+        )
     raw["stand"]["base_height"] = round(result.height, 4)
     return raw, parse_robot(raw, str(path)), notes
 
@@ -126,11 +138,14 @@ class _Reader:
         legs = []
         for root, js in groups.items():
             names = [m.joint(j).name for j in js]
-            chain = all(int(m.jnt_bodyid[b]) in self.subtree(int(m.jnt_bodyid[a]))
-                        for a, b in zip(js, js[1:], strict=False))
+            chain = all(
+                int(m.jnt_bodyid[b]) in self.subtree(int(m.jnt_bodyid[a])) for a, b in zip(js, js[1:], strict=False)
+            )
             if len(js) != 3 or not chain:
-                raise DescriptionError(f"{self.where}: the limb at body {m.body(root).name!r} has joints {names}; "
-                                       "each leg must be a chain of exactly 3 hinge joints (abduction, thigh, knee)")
+                raise DescriptionError(
+                    f"{self.where}: the limb at body {m.body(root).name!r} has joints {names}; "
+                    "each leg must be a chain of exactly 3 hinge joints (abduction, thigh, knee)"
+                )
             legs.append(js)
         if len(legs) < 2:
             raise DescriptionError(f"{self.where}: {len(legs)} leg(s) found below the trunk; a legged robot has >= 2")
@@ -142,8 +157,7 @@ class _Reader:
         fmt, leg_names, kinds = name_pattern([[self.m.joint(j).name for j in js] for js in legs], self.where)
         geo = [self.leg_geometry(js) for js in legs]
         defaults = self.default_pose(legs, pose, [g["origin"][1] < 0 for g in geo])
-        types = {k: self.joint_type([js[i] for js in legs], torque_limit, velocity_limit)
-                 for i, k in enumerate(kinds)}
+        types = {k: self.joint_type([js[i] for js in legs], torque_limit, velocity_limit) for i, k in enumerate(kinds)}
         out_legs = []
         for n, js, g, q in zip(leg_names, legs, geo, defaults, strict=True):
             entry = {"name": n, **g, "default_pose": [round(float(v), 6) for v in q]}
@@ -154,13 +168,20 @@ class _Reader:
             entry["action_ranges"] = self.action_ranges(kinds, ranges, q, defaults)
             out_legs.append(entry)
         return {
-            "name": name, "summary": f"{name}, imported from {Path(self.where).name} by unilegs-robot import",
-            "joint_order": kinds, "joint_name_format": fmt,
+            "name": name,
+            "summary": f"{name}, imported from {Path(self.where).name} by unilegs-robot import",
+            "joint_order": kinds,
+            "joint_name_format": fmt,
             "trunk": self.trunk_fields(set().union(*(self.subtree(int(self.m.jnt_bodyid[js[0]])) for js in legs))),
-            "stand": {"base_height": round(self.stand_height(legs, defaults, geo), 4), "kp": stand_kp,
-                      "kd": stand_kd, "damp_kd": stand_kd},
+            "stand": {
+                "base_height": round(self.stand_height(legs, defaults, geo), 4),
+                "kp": stand_kp,
+                "kd": stand_kd,
+                "damp_kd": stand_kd,
+            },
             "control": {"kp": kp, "kd": kd, "control_hz": 50.0, "physics_hz": 200.0},
-            "joint_types": types, "legs": out_legs,
+            "joint_types": types,
+            "legs": out_legs,
         }
 
     def leg_geometry(self, js: list[int]) -> dict:
@@ -177,14 +198,18 @@ class _Reader:
             offset, link = offset + along, v - along
             links.append(link)
         if abs(float(u[1] @ u[2])) < 0.999:
-            raise DescriptionError(f"{self.where}: joints {m.joint(js[1]).name} and {m.joint(js[2]).name} are not "
-                                   "parallel; the description's leg has parallel thigh and knee axes")
+            raise DescriptionError(
+                f"{self.where}: joints {m.joint(js[1]).name} and {m.joint(js[2]).name} are not "
+                "parallel; the description's leg has parallel thigh and knee axes"
+            )
         for link, what in zip(links, ("thigh", "calf"), strict=True):
             bend = math.acos(float(np.clip(-link[2] / max(np.linalg.norm(link), 1e-9), -1, 1)))
             if bend > BENT_NOTE_RAD:
-                self.note(f"{self.where}: {m.joint(js[0]).name}'s leg: the {what} is {math.degrees(bend):.1f} deg "
-                          "from straight down at zero angles; the builtin model of the description hangs it straight "
-                          "(the file's own model, --model, is exact)")
+                self.note(
+                    f"{self.where}: {m.joint(js[0]).name}'s leg: the {what} is {math.degrees(bend):.1f} deg "
+                    "from straight down at zero angles; the builtin model of the description hangs it straight "
+                    "(the file's own model, --model, is exact)"
+                )
         hip, thigh, calf = (self.subtree(int(m.jnt_bodyid[j])) for j in js)
         foot_body = int(m.geom_bodyid[foot_geom])
         foot = self.subtree(foot_body) if foot_body != int(m.jnt_bodyid[js[2]]) else set()
@@ -197,21 +222,31 @@ class _Reader:
                 if what != "foot":
                     self.note(f"{self.where}: {m.joint(js[0]).name}'s leg has no {what} mass; {NOMINAL_MASS} kg used")
         r = lambda v: [round(float(x), 6) for x in v]  # noqa: E731
-        return {"origin": r(a[0]), "hip_to_thigh": r(offset), "thigh_length": round(float(np.linalg.norm(links[0])), 6),
-                "calf_length": round(float(np.linalg.norm(links[1])), 6),
-                "foot_radius": round(float(m.geom_size[foot_geom][0]), 6),
-                "hip_mass": round(masses[0], 6), "thigh_mass": round(masses[1], 6),
-                "calf_mass": round(masses[2], 6), "foot_mass": round(masses[3], 6)}
+        return {
+            "origin": r(a[0]),
+            "hip_to_thigh": r(offset),
+            "thigh_length": round(float(np.linalg.norm(links[0])), 6),
+            "calf_length": round(float(np.linalg.norm(links[1])), 6),
+            "foot_radius": round(float(m.geom_size[foot_geom][0]), 6),
+            "hip_mass": round(masses[0], 6),
+            "thigh_mass": round(masses[1], 6),
+            "calf_mass": round(masses[2], 6),
+            "foot_mass": round(masses[3], 6),
+        }
 
     def foot(self, knee: int) -> int:
         m = self.m
         below = self.subtree(int(m.jnt_bodyid[knee]))
         sphere = mujoco.mjtGeom.mjGEOM_SPHERE
-        spheres = [g for g in range(m.ngeom) if m.geom_bodyid[g] in below and m.geom_type[g] == sphere
-                   and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        spheres = [
+            g
+            for g in range(m.ngeom)
+            if m.geom_bodyid[g] in below and m.geom_type[g] == sphere and (m.geom_contype[g] or m.geom_conaffinity[g])
+        ]
         if not spheres:
-            raise DescriptionError(f"{self.where}: no colliding sphere geom (the foot) below joint "
-                                   f"{m.joint(knee).name}")
+            raise DescriptionError(
+                f"{self.where}: no colliding sphere geom (the foot) below joint {m.joint(knee).name}"
+            )
         return max(spheres, key=lambda g: float(np.linalg.norm(self.d.geom_xpos[g] - self.d.xanchor[knee])))
 
     def mass(self, bodies: set[int]) -> float:
@@ -226,26 +261,35 @@ class _Reader:
         for b in bodies:
             rot = d.ximat[b].reshape(3, 3)
             rvec = d.xipos[b] - com
-            inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T + m.body_mass[b] * (rvec @ rvec * np.eye(3)
-                                                                                     - np.outer(rvec, rvec))
+            inertia += rot @ np.diag(m.body_inertia[b]) @ rot.T + m.body_mass[b] * (
+                rvec @ rvec * np.eye(3) - np.outer(rvec, rvec)
+            )
         rt = d.xmat[self.trunk].reshape(3, 3)
         inertia = rt.T @ inertia @ rt
         off = np.max(np.abs(inertia - np.diag(np.diag(inertia))))
         if off > 0.05 * np.max(np.diag(inertia)):
-            self.note(f"{self.where}: the trunk inertia has off-diagonal terms up to {off:.4g} kg m^2 in trunk axes; "
-                      "the description keeps the diagonal")
+            self.note(
+                f"{self.where}: the trunk inertia has off-diagonal terms up to {off:.4g} kg m^2 in trunk axes; "
+                "the description keeps the diagonal"
+            )
         imu = [s for s in range(m.nsite) if m.site(s).name == "imu"]
         imu_pos = self.local(d.site_xpos[imu[0]]) if imu else np.zeros(3)
         if not imu:
             self.note(f"{self.where}: no site 'imu'; trunk.imu_pos = [0, 0, 0] (the trunk origin)")
         r = lambda v: [round(float(x), 6) for x in v]  # noqa: E731
-        return {"size": r(self.trunk_size(bodies)), "mass": round(mass, 6), "inertia": r(np.diag(inertia)),
-                "com": r(self.local(com)), "imu_pos": r(imu_pos)}
+        return {
+            "size": r(self.trunk_size(bodies)),
+            "mass": round(mass, 6),
+            "inertia": r(np.diag(inertia)),
+            "com": r(self.local(com)),
+            "imu_pos": r(imu_pos),
+        }
 
     def trunk_size(self, bodies: list[int]) -> np.ndarray:
         m, d = self.m, self.d
-        geoms = [g for g in range(m.ngeom)
-                 if m.geom_bodyid[g] in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        geoms = [
+            g for g in range(m.ngeom) if m.geom_bodyid[g] in bodies and (m.geom_contype[g] or m.geom_conaffinity[g])
+        ]
         boxes = [g for g in geoms if m.geom_bodyid[g] == self.trunk and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
         if boxes:
             return 2 * m.geom_size[max(boxes, key=lambda g: float(np.prod(m.geom_size[g])))]
@@ -261,8 +305,9 @@ class _Reader:
 
     def range(self, j: int) -> list[float]:
         if not self.m.jnt_limited[j]:
-            raise DescriptionError(f"{self.where}: joint {self.m.joint(j).name} has no range; the description "
-                                   "needs joint limits")
+            raise DescriptionError(
+                f"{self.where}: joint {self.m.joint(j).name} has no range; the description needs joint limits"
+            )
         return [round(float(v), 6) for v in self.m.jnt_range[j]]
 
     def joint_type(self, js: list[int], torque_limit, velocity_limit) -> dict:
@@ -270,27 +315,40 @@ class _Reader:
         dofs = [int(m.jnt_dofadr[j]) for j in js]
         axes = np.array([self.local(self.d.xaxis[j] + self.d.xpos[self.trunk]) for j in js])
         if np.max(np.abs(axes - axes[0])) > 1e-6:
-            raise DescriptionError(f"{self.where}: joints {[m.joint(j).name for j in js]} have different axes "
-                                   f"{axes.round(4).tolist()}; the description takes one axis per joint kind")
+            raise DescriptionError(
+                f"{self.where}: joints {[m.joint(j).name for j in js]} have different axes "
+                f"{axes.round(4).tolist()}; the description takes one axis per joint kind"
+            )
         found = [self.torque(j) for j in js]
         missing = [m.joint(j).name for j, t in zip(js, found, strict=True) if t is None]
         if missing and torque_limit is None:
-            raise DescriptionError(f"{self.where}: no torque limit for {', '.join(missing)} (no actuator force "
-                                   "range in the model): give --torque-limit N_M")
+            raise DescriptionError(
+                f"{self.where}: no torque limit for {', '.join(missing)} (no actuator force "
+                "range in the model): give --torque-limit N_M"
+            )
         limits = [float(torque_limit if t is None else t) for t in found]
         if max(limits) - min(limits) > 1e-9:
-            self.note(f"{self.where}: torque limits of {[m.joint(j).name for j in js]} differ ({limits}); the lowest "
-                      "is used for all")
-        for field, arr in (("armature", m.dof_armature), ("damping", m.dof_damping),
-                           ("frictionloss", m.dof_frictionloss)):
+            self.note(
+                f"{self.where}: torque limits of {[m.joint(j).name for j in js]} differ ({limits}); the lowest "
+                "is used for all"
+            )
+        for field, arr in (
+            ("armature", m.dof_armature),
+            ("damping", m.dof_damping),
+            ("frictionloss", m.dof_frictionloss),
+        ):
             if np.ptp(arr[dofs]) > 1e-12:
                 self.note(f"{self.where}: {field} differs between {[m.joint(j).name for j in js]}; the first is used")
         ax = axes[0] / np.linalg.norm(axes[0])
-        return {"axis": [round(float(v), 6) for v in ax], "range": self.range(js[0]),
-                "torque_limit": round(min(limits), 6), "velocity_limit": float(velocity_limit),
-                "armature": round(float(m.dof_armature[dofs[0]]), 6),
-                "damping": round(float(m.dof_damping[dofs[0]]), 6),
-                "frictionloss": round(float(m.dof_frictionloss[dofs[0]]), 6)}
+        return {
+            "axis": [round(float(v), 6) for v in ax],
+            "range": self.range(js[0]),
+            "torque_limit": round(min(limits), 6),
+            "velocity_limit": float(velocity_limit),
+            "armature": round(float(m.dof_armature[dofs[0]]), 6),
+            "damping": round(float(m.dof_damping[dofs[0]]), 6),
+            "frictionloss": round(float(m.dof_frictionloss[dofs[0]]), 6),
+        }
 
     def torque(self, j: int) -> float | None:
         """The largest torque the model's actuators (or the joint's actuator force range) allow on joint ``j``."""
@@ -316,10 +374,11 @@ class _Reader:
                 return [np.array([-pose[0] if r else pose[0], pose[1], pose[2]]) for r in right]
             if len(pose) != 3 * n:
                 raise DescriptionError(f"--pose takes 3 numbers (every leg) or {3 * n} (3 per leg), got {len(pose)}")
-            return [np.array(pose[3 * i:3 * i + 3]) for i in range(n)]
+            return [np.array(pose[3 * i : 3 * i + 3]) for i in range(n)]
         if m.nkey == 0:
-            raise DescriptionError(f"{self.where}: no keyframe to take the default pose from: give --pose "
-                                   "ABDUCTION,THIGH,KNEE")
+            raise DescriptionError(
+                f"{self.where}: no keyframe to take the default pose from: give --pose ABDUCTION,THIGH,KNEE"
+            )
         keys = [k for k in range(m.nkey) if m.key(k).name == "home"] or [0]
         qpos = m.key_qpos[keys[0]]
         out = [np.array([qpos[m.jnt_qposadr[j]] for j in js]) for js in legs]
@@ -327,8 +386,10 @@ class _Reader:
             for j, v in zip(js, q, strict=True):
                 lo, hi = m.jnt_range[j]
                 if m.jnt_limited[j] and not lo <= v <= hi:
-                    raise DescriptionError(f"{self.where}: keyframe {m.key(keys[0]).name or 0}: {m.joint(j).name} = "
-                                           f"{v} is outside its range {[lo, hi]}; give --pose")
+                    raise DescriptionError(
+                        f"{self.where}: keyframe {m.key(keys[0]).name or 0}: {m.joint(j).name} = "
+                        f"{v} is outside its range {[lo, hi]}; give --pose"
+                    )
         return out
 
     def action_ranges(self, kinds, ranges, q, defaults) -> dict:
@@ -360,8 +421,10 @@ def name_pattern(names: list[list[str]], where: str) -> tuple[str, list[str], li
     """``joint_name_format``, leg names and kind names that spell every joint name (split at ``_``)."""
     toks = [[n.split("_") for n in leg] for leg in names]
     width = {len(t) for leg in toks for t in leg}
-    fail = DescriptionError(f"{where}: joint names {[n for leg in names for n in leg]} do not follow one pattern "
-                            "<leg>_<kind>[_suffix] (e.g. FR_hip_joint); rename them in the model")
+    fail = DescriptionError(
+        f"{where}: joint names {[n for leg in names for n in leg]} do not follow one pattern "
+        "<leg>_<kind>[_suffix] (e.g. FR_hip_joint); rename them in the model"
+    )
     if len(width) != 1:
         raise fail
     role: list[str | None] = []

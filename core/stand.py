@@ -22,10 +22,10 @@ from unilegs.robot import RobotDescription
 
 @dataclass(frozen=True)
 class StandResult:
-    height: float        # trunk height at the end (m)
-    lowest: float        # lowest trunk height during the last half (m)
-    highest: float       # highest trunk height during the last half (m)
-    tilt_deg: float      # largest trunk tilt during the last half
+    height: float  # trunk height at the end (m)
+    lowest: float  # lowest trunk height during the last half (m)
+    highest: float  # highest trunk height during the last half (m)
+    tilt_deg: float  # largest trunk tilt during the last half
     seconds: float
 
     @property
@@ -33,8 +33,15 @@ class StandResult:
         return self.tilt_deg < 30.0
 
 
-def stand(model: mujoco.MjModel, desc: RobotDescription, joint_names=None, kp: float | None = None,
-          kd: float | None = None, seconds: float = 5.0, height: float | None = None) -> StandResult:
+def stand(
+    model: mujoco.MjModel,
+    desc: RobotDescription,
+    joint_names=None,
+    kp: float | None = None,
+    kd: float | None = None,
+    seconds: float = 5.0,
+    height: float | None = None,
+) -> StandResult:
     """PD towards the default pose (``kp``/``kd`` default: the description's stand gains) for ``seconds``."""
     kp = desc.stand_kp if kp is None else kp
     kd = desc.stand_kd if kd is None else kd
@@ -52,5 +59,6 @@ def stand(model: mujoco.MjModel, desc: RobotDescription, joint_names=None, kp: f
             heights.append(float(data.qpos[2]))
             g = projected_gravity(data.qpos[3:7].copy())
             tilts.append(math.degrees(math.acos(float(np.clip(-g[2], -1.0, 1.0)))))
-    return StandResult(height=float(data.qpos[2]), lowest=min(heights), highest=max(heights),
-                       tilt_deg=max(tilts), seconds=seconds)
+    return StandResult(
+        height=float(data.qpos[2]), lowest=min(heights), highest=max(heights), tilt_deg=max(tilts), seconds=seconds
+    )

@@ -15,7 +15,6 @@ uses a dataset written by ``unilegs-train collect`` instead.
 
 from __future__ import annotations
 
-import argparse
 import os
 import pickle
 import sys
@@ -23,12 +22,16 @@ from pathlib import Path
 
 import numpy as np
 
+from unilegs.checks import OneLineParser
 from unilegs.contract import ContractError
 from unilegs.robot import DescriptionError, load_robot
 from unilegs.training.students import (
-    CheckpointError, is_unsafe_pickle, load_error_line, load_student, unsafe_pickle_reason,
+    CheckpointError,
+    is_unsafe_pickle,
+    load_error_line,
+    load_student,
+    unsafe_pickle_reason,
 )
-
 
 RECORD_ENVS = 4
 
@@ -39,8 +42,9 @@ def record_observations(desc, policy, steps: int, seed: int = 0) -> np.ndarray:
     from unilegs.training.evaluate import eval_config
 
     act = numpy_act_fn(policy)
-    return rollout_pairs(desc, act, act, steps * RECORD_ENVS, RECORD_ENVS, seed, eval_config("flat"),
-                         action_noise=0.0).obs
+    return rollout_pairs(
+        desc, act, act, steps * RECORD_ENVS, RECORD_ENVS, seed, eval_config("flat"), action_noise=0.0
+    ).obs
 
 
 def load_recorded(path: str | Path, desc) -> np.ndarray:
@@ -61,8 +65,9 @@ def load_recorded(path: str | Path, desc) -> np.ndarray:
     return obs
 
 
-def export_student(checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None,
-                   record_steps: int = 50):
+def export_student(
+    checkpoint: str | Path, robot: str, output: str | Path | None = None, recorded_obs=None, record_steps: int = 50
+):
     """Export one robot's policy from a student checkpoint; returns the ``ExportReport``.
 
     Parity is checked on ``recorded_obs`` when given, else on ``record_steps`` steps of the policy driving the robot
@@ -73,11 +78,16 @@ def export_student(checkpoint: str | Path, robot: str, output: str | Path | None
     model, ckpt = load_student(checkpoint)
     desc = load_robot(robot)
     if desc.num_joints > MAX_JOINTS:
-        raise ContractError(f"robot {desc.name} has {desc.num_joints} joints; the student describes at most "
-                            f"{MAX_JOINTS}")
+        raise ContractError(
+            f"robot {desc.name} has {desc.num_joints} joints; the student describes at most {MAX_JOINTS}"
+        )
     out = Path(output) if output else Path(checkpoint).with_name(f"{Path(checkpoint).stem}_{desc.name}.onnx")
-    extra = {"student": ckpt["student"], "checkpoint": Path(checkpoint).name,
-             "train_robots": ckpt.get("train_robots", []), "zero_shot": desc.name not in ckpt.get("train_robots", [])}
+    extra = {
+        "student": ckpt["student"],
+        "checkpoint": Path(checkpoint).name,
+        "train_robots": ckpt.get("train_robots", []),
+        "zero_shot": desc.name not in ckpt.get("train_robots", []),
+    }
     policy = RobotPolicy(model, desc).eval()
     if recorded_obs is None and record_steps > 0:
         recorded_obs = record_observations(desc, policy, record_steps)
@@ -93,8 +103,11 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
     try:  # a missing file raises FileNotFoundError from load_teacher_actor, reported by main()
         desc, actor, cfg = load_teacher_actor(path)
     except pickle.UnpicklingError as e:  # torch.load(weights_only=True) refused an object, or not a pickle at all
-        why = (f"refused: {unsafe_pickle_reason(e)}" if is_unsafe_pickle(e)
-               else f"not a torch checkpoint ({load_error_line(e)})")
+        why = (
+            f"refused: {unsafe_pickle_reason(e)}"
+            if is_unsafe_pickle(e)
+            else f"not a torch checkpoint ({load_error_line(e)})"
+        )
         raise CheckpointError(f"{path}: {why}") from None
     except (KeyError, RuntimeError, TypeError) as e:
         raise CheckpointError(f"{path}: not a teacher checkpoint with a config.toml beside it ({e})") from e
@@ -102,13 +115,6 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
     policy = actor.as_onnx(verbose=False).eval()
     recorded = record_observations(desc, policy, record_steps) if record_steps > 0 else None
     return export_policy(policy, desc, out, {"teacher": path.name, "preset": cfg.get("preset")}, recorded)
-
-
-class _OneLineParser(argparse.ArgumentParser):
-    """argparse with a one-line error (``prog: message (see --help)``, exit 2) instead of the usage block."""
-
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
 
 
 def check_output(output: str | None) -> None:
@@ -129,16 +135,23 @@ def check_output(output: str | None) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = _OneLineParser(prog="unilegs-export", description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="unilegs-export", description=__doc__.split("\n\n")[0])
     ap.add_argument("checkpoint", nargs="?", help="student checkpoint (.pt) written by unilegs-train student")
-    ap.add_argument("--wrap", metavar="POLICY",
-                    help="wrap another framework's policy (.onnx or TorchScript) under --layout (see export/wrap.py)")
+    ap.add_argument(
+        "--wrap",
+        metavar="POLICY",
+        help="wrap another framework's policy (.onnx or TorchScript) under --layout (see export/wrap.py)",
+    )
     ap.add_argument("--layout", help="with --wrap: a layout name (configs/layouts) or .toml path")
     ap.add_argument("-o", "--output", help="output .onnx path (default: <checkpoint>_<robot>.onnx)")
     ap.add_argument("--robot", default="go2", help="robot to export for (default: go2)")
     ap.add_argument("--teacher", action="store_true", help="the checkpoint is a teacher (exported for its own robot)")
-    ap.add_argument("--record-steps", type=int, default=50,
-                    help="parity on the observations of this many simulated steps of the policy (default 50; 0: off)")
+    ap.add_argument(
+        "--record-steps",
+        type=int,
+        default=50,
+        help="parity on the observations of this many simulated steps of the policy (default 50; 0: off)",
+    )
     ap.add_argument("--recorded", help="parity on the observations of this dataset (.npz from unilegs-train collect)")
     args = ap.parse_args(argv)
     if (args.wrap is None) == (args.checkpoint is None) or (args.wrap is None) != (args.layout is None):

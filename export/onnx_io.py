@@ -42,8 +42,10 @@ class ExportReport:
 
     def __str__(self) -> str:
         rec = "n/a" if self.max_abs_err_recorded is None else f"{self.max_abs_err_recorded:.2e}"
-        return (f"{self.path}: {self.size_bytes / 1e6:.2f} MB, exported in {self.seconds:.1f} s, parity max abs err "
-                f"{self.max_abs_err_random:.2e} (random), {rec} (recorded)")
+        return (
+            f"{self.path}: {self.size_bytes / 1e6:.2f} MB, exported in {self.seconds:.1f} s, parity max abs err "
+            f"{self.max_abs_err_random:.2e} (random), {rec} (recorded)"
+        )
 
 
 def random_observations(desc: RobotDescription, count: int, seed: int = 0) -> np.ndarray:
@@ -69,8 +71,13 @@ def _quiet_logger(name: str):
         logger.setLevel(level)
 
 
-def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | Path, extra_metadata: dict | None = None,
-                  recorded_obs: np.ndarray | None = None) -> ExportReport:
+def export_policy(
+    policy: torch.nn.Module,
+    desc: RobotDescription,
+    path: str | Path,
+    extra_metadata: dict | None = None,
+    recorded_obs: np.ndarray | None = None,
+) -> ExportReport:
     """Export ``policy`` (obs (B, obs_size) -> actions (B, n)) for ``desc``; raises ContractError on parity failure."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -80,15 +87,25 @@ def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | P
     with torch.no_grad():
         out = policy(example)
     if out.shape != (2, desc.num_joints):
-        raise ContractError(f"policy maps obs {tuple(example.shape)} to {tuple(out.shape)}, "
-                            f"expected (2, {desc.num_joints}) for robot {desc.name}")
+        raise ContractError(
+            f"policy maps obs {tuple(example.shape)} to {tuple(out.shape)}, "
+            f"expected (2, {desc.num_joints}) for robot {desc.name}"
+        )
     t0 = time.perf_counter()
     batch = torch.export.Dim("batch", min=1, max=65536)
     with warnings.catch_warnings(), _quiet_logger("torch.onnx._internal.exporter._registration"):
         warnings.simplefilter("ignore")
-        program = torch.onnx.export(policy, (example,), dynamo=True, opset_version=OPSET, input_names=["obs"],
-                                    output_names=["actions"], dynamic_shapes=({0: batch},), optimize=True,
-                                    verbose=False)
+        program = torch.onnx.export(
+            policy,
+            (example,),
+            dynamo=True,
+            opset_version=OPSET,
+            input_names=["obs"],
+            output_names=["actions"],
+            dynamic_shapes=({0: batch},),
+            optimize=True,
+            verbose=False,
+        )
     # written beside the target and moved over it only once parity holds: a failed export leaves no file behind and
     # never replaces a good one
     tmp = path.with_name(path.name + ".partial")
@@ -98,8 +115,9 @@ def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | P
         program.save(str(tmp), external_data=False)
         model = onnx.load(str(tmp))
         meta = contract_metadata(desc, layout)
-        meta["unilegs.provenance"] = json.dumps({"torch": torch.__version__, "exported_unix": time.time(),
-                                                 **(extra_metadata or {})})
+        meta["unilegs.provenance"] = json.dumps(
+            {"torch": torch.__version__, "exported_unix": time.time(), **(extra_metadata or {})}
+        )
         onnx.helper.set_model_props(model, {**{p.key: p.value for p in model.metadata_props}, **meta})
         model.producer_name = "unilegs"
         onnx.checker.check_model(model)
@@ -109,8 +127,9 @@ def export_policy(policy: torch.nn.Module, desc: RobotDescription, path: str | P
         err_recorded = None if recorded_obs is None else parity(policy, tmp, recorded_obs.astype(np.float32))
         worst = max(err_random, err_recorded or 0.0)
         if worst > PARITY_ATOL:
-            raise ContractError(f"{path}: ONNX output differs from torch by {worst:.2e} (> {PARITY_ATOL:.0e}); "
-                                "nothing written")
+            raise ContractError(
+                f"{path}: ONNX output differs from torch by {worst:.2e} (> {PARITY_ATOL:.0e}); nothing written"
+            )
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
@@ -124,7 +143,7 @@ def parity(policy: torch.nn.Module, path: str | Path, obs: np.ndarray) -> float:
     with torch.inference_mode():
         for b in (1, 5):
             for i in range(0, len(obs) - b + 1, b):
-                x = obs[i:i + b]
+                x = obs[i : i + b]
                 ref = policy(torch.from_numpy(x)).numpy()
                 got = sess.run(["actions"], {"obs": x})[0]
                 diff = np.abs(ref - got)

@@ -205,6 +205,7 @@ class HardwareInterface(abc.ABC):
     def on_activate(self) -> None:
         """Checks before the motors take commands (a second controller, no fresh state); raise ``HalError`` to
         refuse. Default: nothing to check."""
+        return None
 
     @abc.abstractmethod
     def on_write(self, cmd: JointCommand) -> None:
@@ -217,6 +218,7 @@ class HardwareInterface(abc.ABC):
 
     def on_cleanup(self) -> None:
         """Disconnect and release resources (after ``on_damp``). Default: nothing to release."""
+        return None
 
     def __enter__(self) -> HardwareInterface:
         self.open()

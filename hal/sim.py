@@ -2,7 +2,8 @@
 
 The model comes from the robot description (``unilegs.mjcf.build_model``), from MuJoCo Menagerie
 (``model="menagerie"``) or from any MJCF file (``model="path/to/robot.xml"``, a robot or a scene), joints mapped by
-name; a file's own joint dynamics are kept, its actuators replaced by our torque motors (``unilegs.mjcf.load_mjcf_spec``).
+name; a file's own joint dynamics are kept, its actuators replaced by our torque motors
+(``unilegs.mjcf.load_mjcf_spec``).
 Like a motor driver, the latest ``JointCommand`` is applied as PD at every physics step (200 Hz), not once per policy
 tick.
 
@@ -85,9 +86,14 @@ class SimRobot:
         contact = self.binding.contact(d.sensordata)
         return RobotState(
             timestamp=self.time if timestamp is None else timestamp,
-            q=d.qpos[self.qadr].copy(), dq=d.qvel[self.vadr].copy(), tau_est=self.tau.copy(),
-            quat=d.sensordata[self._sensor["imu_quat"]].copy(), gyro=d.sensordata[self._sensor["imu_gyro"]].copy(),
-            accel=d.sensordata[self._sensor["imu_acc"]].copy(), foot_contact=contact, seq=seq,
+            q=d.qpos[self.qadr].copy(),
+            dq=d.qvel[self.vadr].copy(),
+            tau_est=self.tau.copy(),
+            quat=d.sensordata[self._sensor["imu_quat"]].copy(),
+            gyro=d.sensordata[self._sensor["imu_gyro"]].copy(),
+            accel=d.sensordata[self._sensor["imu_acc"]].copy(),
+            foot_contact=contact,
+            seq=seq,
             base_lin_vel=self.base_lin_vel(),
         )
 
@@ -117,8 +123,8 @@ class SimRobot:
 class SimFaults:
     """Faults a test can switch on to prove the runtime's watchdogs (a real robot produces them by itself)."""
 
-    freeze_state: bool = False   # state stops updating (a dead link)
-    nan_state: bool = False      # the next states carry NaN joint positions
+    freeze_state: bool = False  # state stops updating (a dead link)
+    nan_state: bool = False  # the next states carry NaN joint positions
 
 
 class SimClock:
@@ -137,10 +143,17 @@ class SimClock:
 
 
 class SimHal(HardwareInterface):
-    """MuJoCo backend. ``realtime=False`` selects lockstep; ``viewer=True`` opens a passive viewer if a display exists."""
+    """MuJoCo backend. ``realtime=False`` selects lockstep; ``viewer=True`` opens a passive viewer where a display
+    exists."""
 
-    def __init__(self, desc: RobotDescription, model: str = "builtin", realtime: bool = True, viewer: bool = False,
-                 terrain: HeightField | None = None) -> None:
+    def __init__(
+        self,
+        desc: RobotDescription,
+        model: str = "builtin",
+        realtime: bool = True,
+        viewer: bool = False,
+        terrain: HeightField | None = None,
+    ) -> None:
         self.desc = desc
         self.robot = SimRobot(desc, model, terrain)
         self.realtime = realtime
@@ -159,8 +172,12 @@ class SimHal(HardwareInterface):
 
     @property
     def info(self) -> HalInfo:
-        return HalInfo(name=f"sim:{self.desc.name}", joint_names=self.desc.joint_names,
-                       state_rate_hz=1.0 / self.robot.dt, notes={"realtime": self.realtime})
+        return HalInfo(
+            name=f"sim:{self.desc.name}",
+            joint_names=self.desc.joint_names,
+            state_rate_hz=1.0 / self.robot.dt,
+            notes={"realtime": self.realtime},
+        )
 
     @property
     def stats(self) -> dict:

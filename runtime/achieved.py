@@ -41,6 +41,8 @@ class AchievedVelocity:
         if m is None:
             return "  velocity        no WALK ticks"
         cmd, got = m
-        return (f"  velocity        over {len(self.got)} WALK ticks (heading frame, simulator truth): "
-                f"commanded vx {cmd[0]:+.2f} vy {cmd[1]:+.2f} m/s wz {cmd[2]:+.2f} rad/s, "
-                f"achieved vx {got[0]:+.2f} vy {got[1]:+.2f} m/s wz {got[2]:+.2f} rad/s")
+        return (
+            f"  velocity        over {len(self.got)} WALK ticks (heading frame, simulator truth): "
+            f"commanded vx {cmd[0]:+.2f} vy {cmd[1]:+.2f} m/s wz {cmd[2]:+.2f} rad/s, "
+            f"achieved vx {got[0]:+.2f} vy {got[1]:+.2f} m/s wz {got[2]:+.2f} rad/s"
+        )

@@ -17,13 +17,18 @@ import threading
 from importlib import resources
 from pathlib import Path
 
+from unilegs.checks import OneLineParser, number
 from unilegs.contract import ContractError
 from unilegs.hal.base import HalError
 from unilegs.robot import DescriptionError, load_robot
-from unilegs.checks import number
 from unilegs.runtime.loop import MAX_RATE_HZ, ControlLoop, LoopConfig, StartupError
 from unilegs.runtime.operator import (
-    CombinedInput, FixedCommand, Go2RemoteInput, KeyboardCommand, ZenohCommand, parse_cmd,
+    CombinedInput,
+    FixedCommand,
+    Go2RemoteInput,
+    KeyboardCommand,
+    ZenohCommand,
+    parse_cmd,
 )
 from unilegs.runtime.safety import SafetyConfig
 
@@ -38,57 +43,77 @@ def shipped_policy(robot: str) -> Path | None:
     return Path(str(p)) if p.is_file() else None
 
 
-class OneLineParser(argparse.ArgumentParser):
-    """argparse with a one-line error (``prog: message (see --help)``, exit 2) instead of the usage block."""
-
-    def error(self, message: str):
-        self.exit(EXIT_USAGE, f"{self.prog}: {message} (see {self.prog} --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="unilegs-run", description=__doc__.split("\n\n")[0],
-                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = OneLineParser(
+        prog="unilegs-run", description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--hal", choices=["sim", "go2", "can"], default="sim", help="hardware backend (default: sim)")
     p.add_argument("--robot", default="go2", help="robot description name or .toml path (default: go2)")
     p.add_argument("--policy", help="exported ONNX policy (default: the shipped student for the robot, if any)")
     p.add_argument("--no-policy", action="store_true", help="run the stand controller only")
     p.add_argument("--cmd", default="0,0,0", help="fixed velocity command vx,vy,wz (default 0,0,0)")
     p.add_argument("--keyboard", action="store_true", help="teleoperate from this terminal")
-    p.add_argument("--zenoh-cmd", action="store_true", help="also take velocity commands from zenoh key unilegs/cmd_vel")
+    p.add_argument(
+        "--zenoh-cmd", action="store_true", help="also take velocity commands from zenoh key unilegs/cmd_vel"
+    )
     p.add_argument("--duration", type=float, help="seconds to run, then damp and exit (default: until Ctrl-C)")
     p.add_argument("--rate", type=float, help="control rate in Hz (default: the policy's)")
     p.add_argument("--record", help="write an MCAP recording of the run to this path")
-    p.add_argument("--manual", action="store_true",
-                   help="wait for operator stand/walk requests instead of stepping through them (default for go2)")
+    p.add_argument(
+        "--manual",
+        action="store_true",
+        help="wait for operator stand/walk requests instead of stepping through them (default for go2)",
+    )
     p.add_argument("--max-tilt", type=float, default=60.0, help="tilt cut-off in degrees (default 60)")
-    p.add_argument("--stale-ms", type=float,
-                   help="stale-state watchdog in ms (default: 100 for go2, 250 for sim)")
-    p.add_argument("--overrun-ms", type=float,
-                   help="loop-overrun watchdog: DAMP when a tick starts this late (default: 50 for go2, 250 for sim)")
-    p.add_argument("--warm-ms", type=float, default=LoopConfig.warm_s * 1e3,
-                   help="in WALK, rehearse the tick (policy included, results discarded) to end this long before "
-                        f"each deadline, so the tick starts with warm caches (default {LoopConfig.warm_s * 1e3:g}; "
-                        "0: off)")
+    p.add_argument("--stale-ms", type=float, help="stale-state watchdog in ms (default: 100 for go2, 250 for sim)")
+    p.add_argument(
+        "--overrun-ms",
+        type=float,
+        help="loop-overrun watchdog: DAMP when a tick starts this late (default: 50 for go2, 250 for sim)",
+    )
+    p.add_argument(
+        "--warm-ms",
+        type=float,
+        default=LoopConfig.warm_s * 1e3,
+        help="in WALK, rehearse the tick (policy included, results discarded) to end this long before "
+        f"each deadline, so the tick starts with warm caches (default {LoopConfig.warm_s * 1e3:g}; "
+        "0: off)",
+    )
     sim = p.add_argument_group("sim backend")
-    sim.add_argument("--model", default="builtin",
-                     help="MuJoCo model: builtin (built from the description), menagerie (MuJoCo Menagerie's), or "
-                          "the path of an MJCF robot or scene file (joints mapped by name, its joint dynamics kept)")
+    sim.add_argument(
+        "--model",
+        default="builtin",
+        help="MuJoCo model: builtin (built from the description), menagerie (MuJoCo Menagerie's), or "
+        "the path of an MJCF robot or scene file (joints mapped by name, its joint dynamics kept)",
+    )
     sim.add_argument("--viewer", action="store_true", help="open the MuJoCo viewer (needs a display)")
     sim.add_argument("--lockstep", action="store_true", help="simulated time, as fast as possible (no real time)")
     go2 = p.add_argument_group("go2 backend (zenoh)")
-    go2.add_argument("--connect", action="append", default=[], help="zenoh endpoint to connect to, e.g. tcp/192.168.123.18:7447")
+    go2.add_argument(
+        "--connect", action="append", default=[], help="zenoh endpoint to connect to, e.g. tcp/192.168.123.18:7447"
+    )
     go2.add_argument("--listen", action="append", default=[], help="zenoh endpoint to listen on (default loopback)")
     go2.add_argument("--key-prefix", default="", help="zenoh-bridge-dds scope, e.g. go2 -> go2/rt/lowstate")
     go2.add_argument("--port", type=int, default=7447, help="loopback port of the default endpoint (default 7447)")
     go2.add_argument("--zenoh-config", help="zenoh JSON5 config file (TLS, access control); flags apply over it")
-    go2.add_argument("--max-state-age-ms", type=float,
-                     help="link supervision: DAMP when LowState stays older than this, estimated from the robot's "
-                          "tick against the local clock (default: 2 control periods, 40 ms at 50 Hz)")
-    go2.add_argument("--lin-vel-source", choices=["zenoh"],
-                     help="base linear velocity for a layout that reads it, from a state estimator on zenoh key "
-                          "[<key-prefix>/]unilegs/base_lin_vel (JSON [vx, vy, vz], body frame, m/s; this link's options)")
-    go2.add_argument("--lin-vel-timeout-ms", type=float, default=100.0,
-                     help="an estimator value older than this is none: the loop damps (default 100)")
+    go2.add_argument(
+        "--max-state-age-ms",
+        type=float,
+        help="link supervision: DAMP when LowState stays older than this, estimated from the robot's "
+        "tick against the local clock (default: 2 control periods, 40 ms at 50 Hz)",
+    )
+    go2.add_argument(
+        "--lin-vel-source",
+        choices=["zenoh"],
+        help="base linear velocity for a layout that reads it, from a state estimator on zenoh key "
+        "[<key-prefix>/]unilegs/base_lin_vel (JSON [vx, vy, vz], body frame, m/s; this link's options)",
+    )
+    go2.add_argument(
+        "--lin-vel-timeout-ms",
+        type=float,
+        default=100.0,
+        help="an estimator value older than this is none: the loop damps (default 100)",
+    )
     can = p.add_argument_group("can backend (MIT-mode motors)")
     can.add_argument("--can-config", help="TOML: interface, channel, rate_hz, [defaults], [motors.<joint>] id = ...")
     return p
@@ -102,11 +127,20 @@ def check_numbers(args: argparse.Namespace, rate_hz: float) -> None:
         number("--duration", args.duration, 0.0, 1e7, lo_open=True, unit="s")
     number("--max-tilt", args.max_tilt, 0.0, 90.0, lo_open=True, unit="deg")
     # a stale limit under one period would fault on every tick: the state only needs to be fresh once per tick
-    for flag, value in (("--stale-ms", args.stale_ms), ("--overrun-ms", args.overrun_ms),
-                        ("--max-state-age-ms", args.max_state_age_ms)):
+    for flag, value in (
+        ("--stale-ms", args.stale_ms),
+        ("--overrun-ms", args.overrun_ms),
+        ("--max-state-age-ms", args.max_state_age_ms),
+    ):
         if value is not None:
-            number(flag, value, period_ms if flag == "--stale-ms" else 0.0, 10_000.0,
-                   lo_open=flag != "--stale-ms", unit="ms")
+            number(
+                flag,
+                value,
+                period_ms if flag == "--stale-ms" else 0.0,
+                10_000.0,
+                lo_open=flag != "--stale-ms",
+                unit="ms",
+            )
     number("--warm-ms", args.warm_ms, 0.0, 0.5 * period_ms, unit="ms (at most half a control period)")
     number("--port", args.port, 1, 65535, integer=True)
 
@@ -133,8 +167,13 @@ def make_hal(args: argparse.Namespace, desc):
     from unilegs.hal.go2.backend import Go2Hal
     from unilegs.hal.go2.transport import ZenohOptions, link_warning
 
-    opts = ZenohOptions(connect=tuple(args.connect) or None, listen=tuple(args.listen) or None,
-                        prefix=args.key_prefix or None, config_file=args.zenoh_config, port=args.port)
+    opts = ZenohOptions(
+        connect=tuple(args.connect) or None,
+        listen=tuple(args.listen) or None,
+        prefix=args.key_prefix or None,
+        config_file=args.zenoh_config,
+        port=args.port,
+    )
     stale = (args.stale_ms if args.stale_ms is not None else 100.0) / 1e3
     age = args.max_state_age_ms / 1e3 if args.max_state_age_ms is not None else 2.0 / args.rate_hz
     warning = link_warning(opts)
@@ -163,8 +202,11 @@ def _main(argv: list[str] | None = None) -> int:
     policy = None
     policy_path = None if args.no_policy else (args.policy or shipped_policy(desc.name))
     if policy_path is None:
-        why = "--no-policy" if args.no_policy else ("no trained policy ships for this robot and none was given "
-                                                     "(--policy FILE.onnx)")
+        why = (
+            "--no-policy"
+            if args.no_policy
+            else ("no trained policy ships for this robot and none was given (--policy FILE.onnx)")
+        )
         print(f"unilegs-run: {why}; running the stand controller only")
     else:
         from unilegs.runtime.policy import OnnxPolicy
@@ -175,21 +217,29 @@ def _main(argv: list[str] | None = None) -> int:
             print(f"unilegs-run: refusing policy {policy_path}: {e}", file=sys.stderr)
             return EXIT_REFUSED
         if not 0 < args.lin_vel_timeout_ms < float("inf"):  # NaN fails this too
-            print(f"unilegs-run: --lin-vel-timeout-ms must be a positive number, got {args.lin_vel_timeout_ms}",
-                  file=sys.stderr)
+            print(
+                f"unilegs-run: --lin-vel-timeout-ms must be a positive number, got {args.lin_vel_timeout_ms}",
+                file=sys.stderr,
+            )
             return EXIT_USAGE
         provided = STATE_FIELDS[args.hal] | ({"base_lin_vel"} if args.lin_vel_source else set())
         missing = sorted(policy.layout.needs - provided)
         if missing:  # refused before any HAL is made: no real robot measures these, only an estimator can
-            print(f"unilegs-run: refusing policy {policy_path}: layout {policy.layout.name} reads {', '.join(missing)}, "
-                  f"which --hal {args.hal} does not provide (--hal sim has it from the simulator's truth; on a robot "
-                  "give --lin-vel-source zenoh with an estimator publishing it)", file=sys.stderr)
+            print(
+                f"unilegs-run: refusing policy {policy_path}: layout {policy.layout.name} reads {', '.join(missing)}, "
+                f"which --hal {args.hal} does not provide (--hal sim has it from the simulator's truth; on a robot "
+                "give --lin-vel-source zenoh with an estimator publishing it)",
+                file=sys.stderr,
+            )
             return EXIT_REFUSED
-        print(f"unilegs-run: policy {policy_path} ({policy.meta.get('robot')}, {policy.obs_size} obs, "
-              f"layout {policy.layout.name})")
+        print(
+            f"unilegs-run: policy {policy_path} ({policy.meta.get('robot')}, {policy.obs_size} obs, "
+            f"layout {policy.layout.name})"
+        )
 
-    args.rate_hz = args.rate if args.rate is not None else (
-        policy.meta["control_hz"] if policy is not None else desc.control_hz)
+    args.rate_hz = (
+        args.rate if args.rate is not None else (policy.meta["control_hz"] if policy is not None else desc.control_hz)
+    )
     try:
         check_numbers(args, args.rate_hz)
         # A simulated robot stalls with the process that runs it, so the sim defaults only catch real hangs; on a
@@ -197,8 +247,13 @@ def _main(argv: list[str] | None = None) -> int:
         stale_ms = args.stale_ms if args.stale_ms is not None else (250.0 if args.hal == "sim" else 100.0)
         overrun_ms = args.overrun_ms if args.overrun_ms is not None else (250.0 if args.hal == "sim" else 50.0)
         safety = SafetyConfig(max_tilt_deg=args.max_tilt, stale_state_s=stale_ms / 1e3, overrun_s=overrun_ms / 1e3)
-        config = LoopConfig(rate_hz=args.rate, duration_s=args.duration,
-                            auto=not (args.manual or args.hal != "sim"), safety=safety, warm_s=args.warm_ms / 1e3)
+        config = LoopConfig(
+            rate_hz=args.rate,
+            duration_s=args.duration,
+            auto=not (args.manual or args.hal != "sim"),
+            safety=safety,
+            warm_s=args.warm_ms / 1e3,
+        )
         hal = make_hal(args, desc)
     except (DescriptionError, ValueError, HalError) as e:
         print(f"unilegs-run: {e}", file=sys.stderr)
@@ -208,11 +263,15 @@ def _main(argv: list[str] | None = None) -> int:
         from unilegs.runtime.telemetry import McapRecorder
 
         try:
-            recorder = McapRecorder(args.record, {"robot": desc.name, "hal": args.hal,
-                                                  "policy": str(policy_path or "")})
+            recorder = McapRecorder(
+                args.record, {"robot": desc.name, "hal": args.hal, "policy": str(policy_path or "")}
+            )
         except OSError as e:
-            print(f"unilegs-run: cannot record to {args.record}: "
-                  f"{e.strerror + (f' ({e.filename})' if e.filename else '') if e.strerror else e}", file=sys.stderr)
+            print(
+                f"unilegs-run: cannot record to {args.record}: "
+                f"{e.strerror + (f' ({e.filename})' if e.filename else '') if e.strerror else e}",
+                file=sys.stderr,
+            )
             hal.close()
             return EXIT_USAGE
     stop = {"reason": "Ctrl-C", "loop": None}
@@ -231,13 +290,19 @@ def _zenoh_options(args):
     """The robot link's zenoh options (flags of the go2 group), for another session to the same network."""
     from unilegs.hal.go2.transport import ZenohOptions
 
-    return ZenohOptions(connect=tuple(args.connect) or None, listen=tuple(args.listen) or None,
-                        prefix=args.key_prefix or None, config_file=args.zenoh_config, port=args.port)
+    return ZenohOptions(
+        connect=tuple(args.connect) or None,
+        listen=tuple(args.listen) or None,
+        prefix=args.key_prefix or None,
+        config_file=args.zenoh_config,
+        port=args.port,
+    )
 
 
 def _on_sigterm(stop: dict):
     """SIGTERM is handled like Ctrl-C: the loop damps, prints its summary and closes the recording. Returns the
     previous handler (None off the main thread, where signals cannot be handled)."""
+
     def handler(signum, frame):
         stop["reason"] = "SIGTERM"
         if stop["loop"] is not None:
@@ -280,8 +345,9 @@ def _run(args, desc, policy, velocity, hal, recorder, config, stop) -> int:
             from unilegs.runtime.achieved import AchievedVelocity
 
             achieved = AchievedVelocity(hal, recorder)
-        loop = ControlLoop(hal, desc, policy, CombinedInput(sources), clock, config, achieved or recorder,
-                           lin_vel_source=lin_vel)
+        loop = ControlLoop(
+            hal, desc, policy, CombinedInput(sources), clock, config, achieved or recorder, lin_vel_source=lin_vel
+        )
         loop.stop_reason = stop["reason"]
         stop["loop"] = loop
         stats = loop.run()

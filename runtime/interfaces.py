@@ -19,7 +19,8 @@ class Policy(Protocol):
 
 @runtime_checkable
 class Rehearsable(Protocol):
-    """A policy that promises to hold no state between calls, so the loop may rehearse a tick (``LoopConfig.warm_s``)."""
+    """A policy that promises to hold no state between calls, so the loop may rehearse a tick
+    (``LoopConfig.warm_s``)."""
 
     def warm(self, obs: np.ndarray) -> None: ...
 

@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from unilegs.checks import number
-from unilegs.layout import LayoutActionMapping, LayoutObservation, native_layout
 from unilegs.hal.base import HardwareInterface, JointCommand, Lifecycle, RobotState
+from unilegs.layout import LayoutActionMapping, LayoutObservation, native_layout
 from unilegs.robot import RobotDescription
 from unilegs.runtime.interfaces import Clock, LinVelSource, Operator, Policy, Rehearsable, SelfDescribing
 from unilegs.runtime.operator import DAMP, QUIT, STAND, WALK, FixedCommand, OperatorInput
@@ -99,10 +99,18 @@ class StartupError(RuntimeError):
 class ControlLoop:
     """Runs one robot with one (optional) policy through a HAL."""
 
-    def __init__(self, hal: HardwareInterface, desc: RobotDescription, policy: Policy | None = None,
-                 operator: Operator | None = None, clock: Clock | None = None, config: LoopConfig | None = None,
-                 recorder: McapRecorder | None = None, log: Callable[[str], None] = print,
-                 lin_vel_source: LinVelSource | None = None) -> None:
+    def __init__(
+        self,
+        hal: HardwareInterface,
+        desc: RobotDescription,
+        policy: Policy | None = None,
+        operator: Operator | None = None,
+        clock: Clock | None = None,
+        config: LoopConfig | None = None,
+        recorder: McapRecorder | None = None,
+        log: Callable[[str], None] = print,
+        lin_vel_source: LinVelSource | None = None,
+    ) -> None:
         from unilegs.runtime.clock import RealClock
 
         self.hal, self.desc, self.policy = hal, desc, policy
@@ -181,8 +189,9 @@ class ControlLoop:
                 time.sleep(0.005)
             state = self.hal.read()
         if state is None:
-            raise StartupError(f"no state from {self.hal.info.name} within {self.cfg.startup_timeout_s:.1f} s; "
-                               "motors were not enabled")
+            raise StartupError(
+                f"no state from {self.hal.info.name} within {self.cfg.startup_timeout_s:.1f} s; motors were not enabled"
+            )
         self.hal.enable()
         now = self.clock.now()
         self.stats.start = self._mode_since = now
@@ -293,8 +302,11 @@ class ControlLoop:
             pass
 
     def _damp_expired(self, now: float) -> bool:
-        return (self.mode is Mode.DAMP and self.cfg.exit_after_damp_s is not None
-                and now - self._mode_since >= self.cfg.exit_after_damp_s)
+        return (
+            self.mode is Mode.DAMP
+            and self.cfg.exit_after_damp_s is not None
+            and now - self._mode_since >= self.cfg.exit_after_damp_s
+        )
 
     def _tick(self, now: float, late: float) -> None:
         try:
@@ -304,8 +316,9 @@ class ControlLoop:
 
     def _tick_inner(self, now: float, late: float) -> None:
         if late > self.overrun_s and self.mode is not Mode.DAMP:
-            self.trigger_fault(Fault("overrun", f"tick started {late * 1e3:.1f} ms late "
-                                                f"(limit {self.overrun_s * 1e3:.1f} ms)"), now)
+            self.trigger_fault(
+                Fault("overrun", f"tick started {late * 1e3:.1f} ms late (limit {self.overrun_s * 1e3:.1f} ms)"), now
+            )
         state = self.hal.read()
         op = self.operator.poll(now)
         self._handle_events(op, now, state)
@@ -365,8 +378,11 @@ class ControlLoop:
         if state is not None and state.seq != self._last_seq:
             self._last_seq, self._last_fresh = state.seq, now
         elif now - self._last_fresh > self.cfg.safety.stale_state_s:
-            return Fault("stale_state", f"no fresh state for {(now - self._last_fresh) * 1e3:.0f} ms "
-                                        f"(limit {self.cfg.safety.stale_state_s * 1e3:.0f} ms)")
+            return Fault(
+                "stale_state",
+                f"no fresh state for {(now - self._last_fresh) * 1e3:.0f} ms "
+                f"(limit {self.cfg.safety.stale_state_s * 1e3:.0f} ms)",
+            )
         if state is None:
             return None
         return self.safety.check_state(state, check_tilt=self.mode in (Mode.STAND, Mode.WALK))
@@ -377,8 +393,9 @@ class ControlLoop:
         action = None
         if self.mode is Mode.PASSIVE:
             self._prev_target = state.q.copy()
-            return JointCommand(q=state.q.copy(), dq=zeros, kp=zeros.copy(), kd=np.full(n, self.cfg.passive_kd),
-                                tau_ff=zeros.copy()), None
+            return JointCommand(
+                q=state.q.copy(), dq=zeros, kp=zeros.copy(), kd=np.full(n, self.cfg.passive_kd), tau_ff=zeros.copy()
+            ), None
         if self.mode is Mode.STAND:
             alpha = min(1.0, (now - self._mode_since) / self.cfg.stand_s)
             start = state.q if self._stand_from is None else self._stand_from  # set on entering STAND
@@ -425,8 +442,15 @@ class ControlLoop:
         lin_vel = None if self.lin_vel is None else self.lin_vel.latest(self.clock.now())
         return self.history.frame(state, velocity, self._prev_action, lin_vel)
 
-    def _record(self, now: float, late: float, state: RobotState | None, op: OperatorInput,
-                cmd: JointCommand | None, action: np.ndarray | None) -> None:
+    def _record(
+        self,
+        now: float,
+        late: float,
+        state: RobotState | None,
+        op: OperatorInput,
+        cmd: JointCommand | None,
+        action: np.ndarray | None,
+    ) -> None:
         if self.recorder is None:
             return
         rec = {"t": now, "mode": self.mode.value, "late_ms": late * 1e3, "cmd_vel": op.velocity}

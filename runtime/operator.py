@@ -71,8 +71,11 @@ class StreamedCommand:
         with self._lock:
             velocity, stamp = self._velocity.copy(), self._stamp
         timed_out = stamp is None or now - stamp > self.timeout_s
-        return OperatorInput(velocity=np.zeros(3) if timed_out else velocity, events=[],
-                             command_timed_out=timed_out and stamp is not None)
+        return OperatorInput(
+            velocity=np.zeros(3) if timed_out else velocity,
+            events=[],
+            command_timed_out=timed_out and stamp is not None,
+        )
 
     def close(self) -> None:
         pass
@@ -112,12 +115,13 @@ class ZenohCommand(StreamedCommand):
 def _loopback_config():
     import zenoh
 
-    return zenoh.Config.from_json5('{mode: "peer", scouting: {multicast: {enabled: false}, gossip: {enabled: false}},'
-                                   ' listen: {endpoints: ["tcp/127.0.0.1:0"]}}')
+    return zenoh.Config.from_json5(
+        '{mode: "peer", scouting: {multicast: {enabled: false}, gossip: {enabled: false}},'
+        ' listen: {endpoints: ["tcp/127.0.0.1:0"]}}'
+    )
 
 
-KEY_HELP = ("keys: w/s vx ±0.1, a/d vy ±0.1, q/e wz ±0.2, space zero, "
-            "1 stand, 2 walk, x damp (e-stop), Ctrl-C quit")
+KEY_HELP = "keys: w/s vx ±0.1, a/d vy ±0.1, q/e wz ±0.2, space zero, 1 stand, 2 walk, x damp (e-stop), Ctrl-C quit"
 
 
 class KeyboardCommand:
@@ -217,14 +221,19 @@ class Go2RemoteInput:
         remote = self.hal.remote
         if remote is None:
             return OperatorInput()
-        chords = {"stand": remote.pressed("L2") and remote.pressed("A"), "walk": remote.pressed("start"),
-                  "damp": remote.pressed("L2") and remote.pressed("B")}
+        chords = {
+            "stand": remote.pressed("L2") and remote.pressed("A"),
+            "walk": remote.pressed("start"),
+            "damp": remote.pressed("L2") and remote.pressed("B"),
+        }
         if self._held is None:  # held before we started (a stuck key, a leftover chord): not a press, ignored
             self._held = {name for name, down in chords.items() if down}
         events = [name for name, down in chords.items() if down and name not in self._held]
         self._held = {name for name, down in chords.items() if down}
         velocity = np.clip(np.asarray(remote.velocity_command()) * self.scale, self.lo, self.hi)
-        return OperatorInput(velocity=velocity, events=[{"stand": STAND, "walk": WALK, "damp": DAMP}[e] for e in events])
+        return OperatorInput(
+            velocity=velocity, events=[{"stand": STAND, "walk": WALK, "damp": DAMP}[e] for e in events]
+        )
 
     def close(self) -> None:
         pass

@@ -55,10 +55,16 @@ class OnnxPolicy:
         # float32 in, (1, num_joints) float32 out, nothing else: a float64 / int64 input cannot take the float32
         # observation, and a rank-1 output once sent its element 0 to all 12 joints in the first WALK tick
         outs = session.get_outputs()
-        if inp[0].type != "tensor(float)" or len(declared) != 2 or declared[0] not in (1, None) and not isinstance(
-                declared[0], str):
-            raise PolicyError(f"{path}: input {self.input_name!r} is {inp[0].type} of shape {declared}; the runtime "
-                              f"feeds tensor(float) of shape (1, {self.obs_size})")
+        if (
+            inp[0].type != "tensor(float)"
+            or len(declared) != 2
+            or declared[0] not in (1, None)
+            and not isinstance(declared[0], str)
+        ):
+            raise PolicyError(
+                f"{path}: input {self.input_name!r} is {inp[0].type} of shape {declared}; the runtime "
+                f"feeds tensor(float) of shape (1, {self.obs_size})"
+            )
         if outs[0].type != "tensor(float)":
             raise PolicyError(f"{path}: output {self.output_name!r} is {outs[0].type}; the runtime needs tensor(float)")
         self._obs = np.zeros((1, self.obs_size), dtype=np.float32)
@@ -67,8 +73,10 @@ class OnnxPolicy:
         except Exception as e:  # onnxruntime's own exception types: a graph that cannot run on one observation
             raise PolicyError(f"{path}: the model does not run on one observation ({type(e).__name__}: {e})") from e
         if out.shape != (1, self.num_actions):
-            raise PolicyError(f"{path}: output has shape {out.shape} for one observation; the runtime needs "
-                              f"(1, {self.num_actions}), one action per joint in the metadata")
+            raise PolicyError(
+                f"{path}: output has shape {out.shape} for one observation; the runtime needs "
+                f"(1, {self.num_actions}), one action per joint in the metadata"
+            )
         for _ in range(WARMUP_RUNS):
             self.session.run([self.output_name], {self.input_name: self._obs})
 

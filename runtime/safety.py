@@ -87,15 +87,15 @@ class SafetyFilter:
         self.dq_max = self.desc.velocity_limit * self.config.velocity_fraction
         self.cos_tilt = math.cos(math.radians(self.config.max_tilt_deg))
 
-    def clamp_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
-                      ) -> np.ndarray:
+    def clamp_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray) -> np.ndarray:
         """Apply the three target limits and count the joints each one clamped (``acted``, ``counts``)."""
         out, self.acted = self.limit_targets(q_target, prev_target, q, kp)
         self.counts.update(self.acted)
         return out
 
-    def limit_targets(self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
-                      ) -> tuple[np.ndarray, dict[str, int]]:
+    def limit_targets(
+        self, q_target: np.ndarray, prev_target: np.ndarray, q: np.ndarray, kp: np.ndarray
+    ) -> tuple[np.ndarray, dict[str, int]]:
         """The three target limits in order of authority (range last: it is the hard wall), and how many joints each
         clamped; changes nothing in the filter."""
         return self.limits.apply_counted(q_target, prev_target, q, kp)
@@ -112,8 +112,9 @@ class SafetyFilter:
         over = np.abs(state.dq) > self.dq_max
         if np.any(over):
             j = int(np.argmax(over))
-            return Fault("joint_velocity", f"{self.desc.joint_names[j]} at {state.dq[j]:.1f} rad/s "
-                                           f"(limit {self.dq_max[j]:.1f})")
+            return Fault(
+                "joint_velocity", f"{self.desc.joint_names[j]} at {state.dq[j]:.1f} rad/s (limit {self.dq_max[j]:.1f})"
+            )
         if check_tilt:
             gz = projected_gravity(state.quat)[2]
             if gz > -self.cos_tilt:

@@ -28,18 +28,34 @@ from pathlib import Path
 import numpy as np
 
 TICK_SCHEMA = {
-    "type": "object", "title": "unilegs.Tick",
-    "properties": {k: {"type": "array", "items": {"type": "number"}} for k in
-                   ("q", "dq", "tau_est", "quat", "gyro", "cmd_vel", "action", "q_target", "kp", "kd")}
-    | {"t": {"type": "number"}, "mode": {"type": "string"}, "compute_ms": {"type": "number"},
-       "late_ms": {"type": "number"}},
+    "type": "object",
+    "title": "unilegs.Tick",
+    "properties": {
+        k: {"type": "array", "items": {"type": "number"}}
+        for k in ("q", "dq", "tau_est", "quat", "gyro", "cmd_vel", "action", "q_target", "kp", "kd")
+    }
+    | {
+        "t": {"type": "number"},
+        "mode": {"type": "string"},
+        "compute_ms": {"type": "number"},
+        "late_ms": {"type": "number"},
+    },
 }
-EVENT_SCHEMA = {"type": "object", "title": "unilegs.Event",
-                "properties": {"t": {"type": "number"}, "kind": {"type": "string"}, "detail": {"type": "string"}}}
-HAL_SCHEMA = {"type": "object", "title": "unilegs.HalCounters",
-              "properties": {"t": {"type": "number"}, "hal": {"type": "string"},
-                             "counters": {"type": "object", "additionalProperties": {"type": "number"}},
-                             "last_fault": {"type": "string"}}}
+EVENT_SCHEMA = {
+    "type": "object",
+    "title": "unilegs.Event",
+    "properties": {"t": {"type": "number"}, "kind": {"type": "string"}, "detail": {"type": "string"}},
+}
+HAL_SCHEMA = {
+    "type": "object",
+    "title": "unilegs.HalCounters",
+    "properties": {
+        "t": {"type": "number"},
+        "hal": {"type": "string"},
+        "counters": {"type": "object", "additionalProperties": {"type": "number"}},
+        "last_fault": {"type": "string"},
+    },
+}
 FLUSH_S = 0.5
 
 
@@ -64,10 +80,14 @@ class McapRecorder:
         self._writer.start(profile="", library="unilegs")
         self.flush_s = flush_s
         ids = {}
-        for topic, schema in (("/unilegs/tick", TICK_SCHEMA), ("/unilegs/event", EVENT_SCHEMA),
-                              ("/unilegs/hal", HAL_SCHEMA)):
-            sid = self._writer.register_schema(name=str(schema["title"]), encoding="jsonschema",
-                                               data=json.dumps(schema).encode())
+        for topic, schema in (
+            ("/unilegs/tick", TICK_SCHEMA),
+            ("/unilegs/event", EVENT_SCHEMA),
+            ("/unilegs/hal", HAL_SCHEMA),
+        ):
+            sid = self._writer.register_schema(
+                name=str(schema["title"]), encoding="jsonschema", data=json.dumps(schema).encode()
+            )
             ids[topic] = self._writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
         self._ids = ids
         if metadata:
@@ -147,7 +167,8 @@ def _jsonable(x: object) -> object:
 
 class Samples:
     """A run's timing samples in bounded memory: the last ``capacity`` values (a preallocated ring), and the count and
-    maximum of all of them. Why: a list per tick grows without bound on a long run. 65,536 samples are 22 minutes at 50 Hz, so
+    maximum of all of them. Why: a list per tick grows without bound on a long run. 65,536 samples are 22 minutes at
+    50 Hz, so
     percentiles cover the whole of any shorter run and the most recent 22 minutes of a longer one (the summary says
     which). ``len`` is the count of every sample; indexing and slicing address the retained ones, oldest first."""
 
@@ -228,7 +249,9 @@ class RunStats:
     def summary(self, safety_counts: dict | None = None) -> str:
         c50, c99, cmax = self.percentiles(self.compute)
         j50, j99, jmax = self.percentiles(self.late)
-        window = "" if self.compute.retained == self.compute.count else f" (p50/p99: last {self.compute.retained} ticks)"
+        window = (
+            "" if self.compute.retained == self.compute.count else f" (p50/p99: last {self.compute.retained} ticks)"
+        )
         faults = "; ".join(f"{d} @{t:.2f}s" for t, d in self.faults) or "none"
         if self.faults.dropped:
             faults += f" (+{self.faults.dropped} more)"
@@ -238,8 +261,8 @@ class RunStats:
             + window,
             f"  loop compute    p50 {c50:.3f} ms   p99 {c99:.3f} ms   max {cmax:.3f} ms",
             f"  period jitter   p50 {j50:.3f} ms   p99 {j99:.3f} ms   max {jmax:.3f} ms",
-            f"  missed deadlines {self.missed}" + (f" ({self.skipped} ticks skipped to resynchronise)"
-                                                   if self.skipped else ""),
+            f"  missed deadlines {self.missed}"
+            + (f" ({self.skipped} ticks skipped to resynchronise)" if self.skipped else ""),
             "  transitions     " + (", ".join(f"{a}->{b} @{t:.2f}s" for t, a, b in self.transitions) or "none"),
             "  faults          " + faults,
         ]
@@ -247,7 +270,10 @@ class RunStats:
             lines.append("  safety limits   " + ", ".join(f"{k} x{v}" for k, v in sorted(safety_counts.items())))
         if self.hal_counters:
             c = self.hal_counters
-            lines.append("  hal counters    " + ", ".join(f"{k} {v}" for k, v in c["counters"].items())
-                         + (f"; last fault: {c['last_fault']}" if c.get("last_fault") else ""))
+            lines.append(
+                "  hal counters    "
+                + ", ".join(f"{k} {v}" for k, v in c["counters"].items())
+                + (f"; last fault: {c['last_fault']}" if c.get("last_fault") else "")
+            )
         lines += [f"  note            {n}" for n in self.notes]
         return "\n".join(lines)

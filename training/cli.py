@@ -12,17 +12,18 @@ Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``dis
 from __future__ import annotations
 
 import argparse
-import pickle
 import json
+import pickle
 import sys
 from pathlib import Path
 
+from unilegs.checks import OneLineParser
 from unilegs.robot import available_robots
 from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 
 
 def _train_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="unilegs-train", description="Train UniLegs teachers (PPO) and plot runs.")
+    p = OneLineParser(prog="unilegs-train", description="Train UniLegs teachers (PPO) and plot runs.")
     sub = p.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("teacher", help="train a PPO teacher for one robot")
     t.add_argument("--robot", required=True, choices=available_robots())
@@ -34,8 +35,12 @@ def _train_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--envs", type=int, default=None, help="number of parallel envs (default: the preset's)")
     t.add_argument("--init", default=None, help="start the actor from this teacher checkpoint (same robot)")
-    t.add_argument("--max-minutes", type=float, default=None,
-                   help="stop after this much training time (collection + learning), saving a checkpoint")
+    t.add_argument(
+        "--max-minutes",
+        type=float,
+        default=None,
+        help="stop after this much training time (collection + learning), saving a checkpoint",
+    )
     from unilegs.training.distill_cli import add_parsers
 
     add_parsers(sub)
@@ -57,8 +62,18 @@ def train_main(argv: list[str] | None = None) -> int:
 
         over = {"env": {"num_envs": args.envs}} if args.envs else None
         try:
-            run = train(args.robot, args.preset, args.iterations, args.resume, args.terrain, args.out, args.seed, over,
-                        max_minutes=args.max_minutes, init=args.init)
+            run = train(
+                args.robot,
+                args.preset,
+                args.iterations,
+                args.resume,
+                args.terrain,
+                args.out,
+                args.seed,
+                over,
+                max_minutes=args.max_minutes,
+                init=args.init,
+            )
         except (FileExistsError, FileNotFoundError, ValueError, pickle.UnpicklingError) as e:
             print(f"unilegs-train: {e}", file=sys.stderr)
             return 2
@@ -81,18 +96,30 @@ def train_main(argv: list[str] | None = None) -> int:
 
 
 def _eval_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="unilegs-eval", description="Evaluate a policy on fixed seeds and commands.")
+    p = OneLineParser(prog="unilegs-eval", description="Evaluate a policy on fixed seeds and commands.")
     sub = p.add_subparsers(dest="cmd", required=True)
     t = sub.add_parser("teacher", help="evaluate a teacher checkpoint (deterministic: the action mean)")
     t.add_argument("--robot", required=True, choices=available_robots())
     t.add_argument("--checkpoint", required=True)
-    t.add_argument("--terrain", choices=TERRAIN_KINDS, default="flat",
-                   help="flat, mixed (every tile type) or one tile type, at --difficulty (default flat)")
-    t.add_argument("--difficulty", choices=tuple(DIFFICULTY), default="medium",
-                   help="fixed terrain difficulty; medium = slopes 15 deg, steps 0.15 x leg, rough 4 cm, gaps 0.3 m")
+    t.add_argument(
+        "--terrain",
+        choices=TERRAIN_KINDS,
+        default="flat",
+        help="flat, mixed (every tile type) or one tile type, at --difficulty (default flat)",
+    )
+    t.add_argument(
+        "--difficulty",
+        choices=tuple(DIFFICULTY),
+        default="medium",
+        help="fixed terrain difficulty; medium = slopes 15 deg, steps 0.15 x leg, rough 4 cm, gaps 0.3 m",
+    )
     t.add_argument("--latency-ms", type=float, default=0.0, help="action latency of every episode (0-100 ms)")
-    t.add_argument("--dynamics", choices=("nominal", "menagerie-like"), default="nominal",
-                   help="menagerie-like: joint damping 2, armature 0.01, frictionloss 0.2 on every leg joint")
+    t.add_argument(
+        "--dynamics",
+        choices=("nominal", "menagerie-like"),
+        default="nominal",
+        help="menagerie-like: joint damping 2, armature 0.01, frictionloss 0.2 on every leg joint",
+    )
     t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
@@ -121,11 +148,23 @@ def eval_main(argv: list[str] | None = None) -> int:
     if not (args.episodes >= 1 and 0.0 <= args.latency_ms <= 100.0):  # also refuses nan
         print("unilegs-eval: --episodes must be >= 1 and --latency-ms in [0, 100]", file=sys.stderr)
         return 2
-    res = evaluate_policy(desc, act, terrain=args.terrain, episodes=args.episodes, seed=args.seed,
-                          difficulty=args.difficulty, latency_ms=args.latency_ms, dynamics=args.dynamics)
+    res = evaluate_policy(
+        desc,
+        act,
+        terrain=args.terrain,
+        episodes=args.episodes,
+        seed=args.seed,
+        difficulty=args.difficulty,
+        latency_ms=args.latency_ms,
+        dynamics=args.dynamics,
+    )
     where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
-    extra = "".join([f", latency {args.latency_ms:g} ms" if args.latency_ms else "",
-                     f", {args.dynamics} dynamics" if args.dynamics != "nominal" else ""])
+    extra = "".join(
+        [
+            f", latency {args.latency_ms:g} ms" if args.latency_ms else "",
+            f", {args.dynamics} dynamics" if args.dynamics != "nominal" else "",
+        ]
+    )
     res.update(terrain=args.terrain, difficulty=args.difficulty, latency_ms=args.latency_ms, dynamics=args.dynamics)
     print(format_result(f"{desc.name} teacher {args.checkpoint} on {where}{extra}", res))
     if args.json:

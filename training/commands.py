@@ -23,16 +23,23 @@ def command_ranges(desc: RobotDescription, cfg: dict) -> tuple[np.ndarray, np.nd
             a, b = cfg[k]
             lo[i], hi[i] = max(lo[i], a), min(hi[i], b)
             if lo[i] > hi[i]:
-                raise ValueError(f"commands.{k} = {[a, b]} does not overlap the robot's range "
-                                 f"{list(desc.command_ranges[k])}")
+                raise ValueError(
+                    f"commands.{k} = {[a, b]} does not overlap the robot's range {list(desc.command_ranges[k])}"
+                )
     return lo, hi
 
 
 class CommandSampler:
     """Holds ``commands`` (N, 3) and redraws each env's command after a random interval (in policy steps)."""
 
-    def __init__(self, desc: RobotDescription, cfg: dict, num_envs: int, dt: float, rng: np.random.Generator,
-                 ) -> None:
+    def __init__(
+        self,
+        desc: RobotDescription,
+        cfg: dict,
+        num_envs: int,
+        dt: float,
+        rng: np.random.Generator,
+    ) -> None:
         self.lo, self.hi = command_ranges(desc, cfg)
         self.resample_s = (float(cfg["resample_s"][0]), float(cfg["resample_s"][1]))
         self.standing_prob = float(cfg["standing_prob"])

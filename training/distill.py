@@ -25,53 +25,88 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 from torch import nn
+from tqdm import tqdm
 
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.presets import env_config_of
 from unilegs.training.students import (
-    STUDENT_FORMAT, RobotPolicy, augment_descriptors, base_descriptor, joint_descriptor, make_student, parameter_count,
+    STUDENT_FORMAT,
+    RobotPolicy,
+    augment_descriptors,
+    base_descriptor,
+    joint_descriptor,
+    make_student,
+    parameter_count,
     split_observation,
 )
 
 TRAIN_ROBOTS = ("a1", "aliengo", "anymal", "hexapod", "octopod")
 TEST_ROBOT = "go2"
 
+
 @dataclass(frozen=True)
 class DistillPreset:
     """Sizes of one distillation run (``unilegs-train collect|student --preset``)."""
 
-    pairs: int              # (obs, teacher action) pairs collected per training robot
+    pairs: int  # (obs, teacher action) pairs collected per training robot
     epochs: int
     batch_size: int
     lr: float
-    patience: int           # epochs without a better validation loss before early stopping
+    patience: int  # epochs without a better validation loss before early stopping
     collect_envs: int
     dagger_rounds: int
-    dagger_pairs: int       # pairs per robot and DAgger round
+    dagger_pairs: int  # pairs per robot and DAgger round
     descriptor_noise: float  # the strength of ``students.augment_descriptors`` on training batches (0 = off)
-    students: dict          # kind -> ``make_student`` hyperparameters ({} = the paper's size)
+    students: dict  # kind -> ``make_student`` hyperparameters ({} = the paper's size)
 
 
 DISTILL_PRESETS = {
     # paper: 1M pairs per robot, 500 epochs at batch 2048, the paper's students (2.95M / 3.02M parameters)
-    "paper": DistillPreset(pairs=1_000_000, epochs=500, batch_size=2048, lr=3e-4, patience=30, collect_envs=1024,
-                           dagger_rounds=3, dagger_pairs=200_000, descriptor_noise=0.4,
-                           students={"transformer": {}, "mlp": {}}),
+    "paper": DistillPreset(
+        pairs=1_000_000,
+        epochs=500,
+        batch_size=2048,
+        lr=3e-4,
+        patience=30,
+        collect_envs=1024,
+        dagger_rounds=3,
+        dagger_pairs=200_000,
+        descriptor_noise=0.4,
+        students={"transformer": {}, "mlp": {}},
+    ),
     # cpu: what fits a 2-core machine in minutes (benchmarks/bench_students.py has the paper size's training rate).
     # The cpu Transformer has half the width (d 128, 4 heads of 32) and 2 layers; the MLP keeps the paper's 3:4:4:2
     # shape; they stay near parameter parity. 64 envs x 625 steps: 12.5 s per env (two to three commands each), not
     # 128 x 6 s of mostly stand-up transients.
-    "cpu": DistillPreset(pairs=40_000, epochs=12, batch_size=1024, lr=1e-3, patience=4, collect_envs=64,
-                         dagger_rounds=1, dagger_pairs=20_000, descriptor_noise=0.4,
-                         students={"transformer": {"d_model": 128, "heads": 4, "layers": 2, "ff": 512},
-                                   "mlp": {"hidden": (240, 320, 320, 160)}}),
+    "cpu": DistillPreset(
+        pairs=40_000,
+        epochs=12,
+        batch_size=1024,
+        lr=1e-3,
+        patience=4,
+        collect_envs=64,
+        dagger_rounds=1,
+        dagger_pairs=20_000,
+        descriptor_noise=0.4,
+        students={
+            "transformer": {"d_model": 128, "heads": 4, "layers": 2, "ff": 512},
+            "mlp": {"hidden": (240, 320, 320, 160)},
+        },
+    ),
     # tiny: tests
-    "tiny": DistillPreset(pairs=256, epochs=2, batch_size=64, lr=1e-3, patience=2, collect_envs=8, dagger_rounds=1,
-                          dagger_pairs=128, descriptor_noise=0.4,
-                          students={"transformer": {"d_model": 32, "heads": 2, "layers": 1, "ff": 64},
-                                    "mlp": {"hidden": (64, 64)}}),
+    "tiny": DistillPreset(
+        pairs=256,
+        epochs=2,
+        batch_size=64,
+        lr=1e-3,
+        patience=2,
+        collect_envs=8,
+        dagger_rounds=1,
+        dagger_pairs=128,
+        descriptor_noise=0.4,
+        students={"transformer": {"d_model": 32, "heads": 2, "layers": 1, "ff": 64}, "mlp": {"hidden": (64, 64)}},
+    ),
 }
 
 
@@ -92,13 +127,22 @@ class RobotData:
             return cls(str(z["robot"]), z["obs"].astype(np.float32), z["actions"].astype(np.float32))
 
     def extend(self, other: RobotData) -> RobotData:
-        return RobotData(self.robot, np.concatenate([self.obs, other.obs]), np.concatenate([self.actions,
-                                                                                           other.actions]))
+        return RobotData(
+            self.robot, np.concatenate([self.obs, other.obs]), np.concatenate([self.actions, other.actions])
+        )
 
 
 # ---- 1. collection ---------------------------------------------------------------------------------------------------
-def rollout_pairs(desc: RobotDescription, driver, labeller, pairs: int, num_envs: int, seed: int,
-                  cfg: dict | None = None, action_noise: float = 0.1) -> RobotData:
+def rollout_pairs(
+    desc: RobotDescription,
+    driver,
+    labeller,
+    pairs: int,
+    num_envs: int,
+    seed: int,
+    cfg: dict | None = None,
+    action_noise: float = 0.1,
+) -> RobotData:
     """Run ``driver`` (obs -> action) in the training env; label every visited observation with ``labeller``."""
     from unilegs.training.env import LocomotionEnv
     from unilegs.training.presets import load_config
@@ -171,9 +215,20 @@ class DistillResult:
     seconds: float = 0.0
 
 
-def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 40, batch_size: int = 1024,
-            lr: float = 5e-4, patience: int = 6, val_frac: float = 0.1, seed: int = 0, model: nn.Module | None = None,
-            hparams: dict | None = None, descriptor_noise: float = 0.0, log=print) -> DistillResult:
+def distill(
+    datasets: list[RobotData],
+    kind: str = "transformer",
+    epochs: int = 40,
+    batch_size: int = 1024,
+    lr: float = 5e-4,
+    patience: int = 6,
+    val_frac: float = 0.1,
+    seed: int = 0,
+    model: nn.Module | None = None,
+    hparams: dict | None = None,
+    descriptor_noise: float = 0.0,
+    log=print,
+) -> DistillResult:
     """Train (or fine-tune ``model``) on all robots' pairs; returns the best-validation model.
 
     A new student is ``make_student(kind, **hparams)`` (the paper's sizes when ``hparams`` is empty).
@@ -196,8 +251,9 @@ def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 
         model.train()
         total = 0.0
         for _ in tqdm(range(steps_per_epoch), desc=f"epoch {epoch}", unit="batch", leave=False, disable=None):
-            loss = torch.stack([_loss(model, s, torch.randint(len(s.obs), (per_robot,)), descriptor_noise)
-                                for s in train]).mean()
+            loss = torch.stack(
+                [_loss(model, s, torch.randint(len(s.obs), (per_robot,)), descriptor_noise) for s in train]
+            ).mean()
             opt.zero_grad(set_to_none=True)
             loss.backward()
             nn.utils.clip_grad_norm_(model.parameters(), 1.0)
@@ -209,8 +265,10 @@ def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 
             per = {s.desc.name: float(_loss(model, s, slice(None))) for s in val}
         v = sum(per.values()) / len(per)
         result.history.append({"epoch": epoch, "train_mse": total / steps_per_epoch, "val_mse": v, "per_robot": per})
-        log(f"epoch {epoch:3d}  train mse {total / steps_per_epoch:.5f}  val mse {v:.5f}  "
-            + " ".join(f"{k} {x:.4f}" for k, x in per.items()))
+        log(
+            f"epoch {epoch:3d}  train mse {total / steps_per_epoch:.5f}  val mse {v:.5f}  "
+            + " ".join(f"{k} {x:.4f}" for k, x in per.items())
+        )
         if v < result.best_val - 1e-6:
             result.best_val, bad = v, 0
             best_state = {k: t.detach().clone() for k, t in model.state_dict().items()}
@@ -226,14 +284,24 @@ def distill(datasets: list[RobotData], kind: str = "transformer", epochs: int = 
 
 
 def save_student(model: nn.Module, path: str | Path, train_robots: list[str], extra: dict | None = None) -> None:
-    torch.save({"format": STUDENT_FORMAT, "student": model.kind, "hparams": model.hparams,
-                "state_dict": model.state_dict(), "train_robots": list(train_robots),
-                "parameters": parameter_count(model), **(extra or {})}, path)
+    torch.save(
+        {
+            "format": STUDENT_FORMAT,
+            "student": model.kind,
+            "hparams": model.hparams,
+            "state_dict": model.state_dict(),
+            "train_robots": list(train_robots),
+            "parameters": parameter_count(model),
+            **(extra or {}),
+        },
+        path,
+    )
 
 
 # ---- 3. DAgger ------------------------------------------------------------------------------------------------------
 def numpy_act_fn(policy: nn.Module):
     """obs array -> action array through a torch policy (obs (B, obs_size) -> actions (B, n)), no gradients."""
+
     def act(obs: np.ndarray) -> np.ndarray:
         with torch.inference_mode():
             return policy(torch.as_tensor(obs, dtype=torch.float32)).numpy()
@@ -245,9 +313,20 @@ def student_act_fn(model: nn.Module, desc: RobotDescription):
     return numpy_act_fn(RobotPolicy(model, desc).eval())
 
 
-def dagger(model: nn.Module, datasets: list[RobotData], teachers: dict[str, str], rounds: int, pairs: int,
-           num_envs: int, epochs: int, batch_size: int, lr: float, seed: int = 0, descriptor_noise: float = 0.0,
-           log=print) -> tuple[nn.Module, list[RobotData]]:
+def dagger(
+    model: nn.Module,
+    datasets: list[RobotData],
+    teachers: dict[str, str],
+    rounds: int,
+    pairs: int,
+    num_envs: int,
+    epochs: int,
+    batch_size: int,
+    lr: float,
+    seed: int = 0,
+    descriptor_noise: float = 0.0,
+    log=print,
+) -> tuple[nn.Module, list[RobotData]]:
     """Student acts, teachers label, aggregate, retrain; ``rounds`` times."""
     from unilegs.training.evaluate import load_teacher
 
@@ -255,18 +334,40 @@ def dagger(model: nn.Module, datasets: list[RobotData], teachers: dict[str, str]
     for r in range(rounds):
         for robot, ckpt in teachers.items():
             desc, teacher, cfg = load_teacher(ckpt)
-            new = rollout_pairs(desc, student_act_fn(model, desc), teacher, pairs, num_envs, seed + 100 * (r + 1),
-                                env_config_of(cfg), action_noise=0.0)
+            new = rollout_pairs(
+                desc,
+                student_act_fn(model, desc),
+                teacher,
+                pairs,
+                num_envs,
+                seed + 100 * (r + 1),
+                env_config_of(cfg),
+                action_noise=0.0,
+            )
             data[robot] = data[robot].extend(new)
         log(f"dagger round {r + 1}: {sum(len(d.obs) for d in data.values())} pairs")
-        model = distill(list(data.values()), model=model, epochs=epochs, batch_size=batch_size, lr=lr, seed=seed + r,
-                        descriptor_noise=descriptor_noise, log=log).model
+        model = distill(
+            list(data.values()),
+            model=model,
+            epochs=epochs,
+            batch_size=batch_size,
+            lr=lr,
+            seed=seed + r,
+            descriptor_noise=descriptor_noise,
+            log=log,
+        ).model
     return model, list(data.values())
 
 
 # ---- 4. Table III ---------------------------------------------------------------------------------------------------
-def normalized_rewards(students: dict[str, nn.Module], teachers: dict[str, str], robots: list[str], episodes: int = 2,
-                       seed: int = 0, terrain: str = "flat") -> dict:
+def normalized_rewards(
+    students: dict[str, nn.Module],
+    teachers: dict[str, str],
+    robots: list[str],
+    episodes: int = 2,
+    seed: int = 0,
+    terrain: str = "flat",
+) -> dict:
     """{robot: {"teacher_return": .., "<student>": normalized, "<student>_return": ..}} under identical conditions."""
     from unilegs.training.evaluate import evaluate_policy, load_teacher
 
@@ -286,8 +387,14 @@ def normalized_rewards(students: dict[str, nn.Module], teachers: dict[str, str],
 
 def format_table(table: dict, students: list[str]) -> str:
     """The paper's Table III as Markdown, training average and the zero-shot test robot separated."""
-    names = {"a1": "A1", "aliengo": "Aliengo", "anymal": "ANYmal", "hexapod": "6-legged", "octopod": "8-legged",
-             "go2": "Go2 (test)"}
+    names = {
+        "a1": "A1",
+        "aliengo": "Aliengo",
+        "anymal": "ANYmal",
+        "hexapod": "6-legged",
+        "octopod": "8-legged",
+        "go2": "Go2 (test)",
+    }
     head = "| Morphology | Teacher | " + " | ".join(f"STU ({s})" for s in students) + " |"
     lines = [head, "|---" * (2 + len(students)) + "|"]
     train = [r for r in table if r != TEST_ROBOT]
@@ -297,6 +404,7 @@ def format_table(table: dict, students: list[str]) -> str:
         avg = [np.mean([table[r][s] for r in train]) for s in students]
         lines.append("| *Average (training)* | 1.0000 | " + " | ".join(f"{a:.4f}" for a in avg) + " |")
     if TEST_ROBOT in table:
-        lines.append(f"| {names[TEST_ROBOT]} | 1.0000 | " + " | ".join(f"{table[TEST_ROBOT][s]:.4f}" for s in students)
-                     + " |")
+        lines.append(
+            f"| {names[TEST_ROBOT]} | 1.0000 | " + " | ".join(f"{table[TEST_ROBOT][s]:.4f}" for s in students) + " |"
+        )
     return "\n".join(lines)

@@ -20,7 +20,15 @@ import time
 from pathlib import Path
 
 from unilegs.training.distill import (
-    DISTILL_PRESETS, TEST_ROBOT, TRAIN_ROBOTS, RobotData, dagger, distill, format_table, normalized_rewards, save_student,
+    DISTILL_PRESETS,
+    TEST_ROBOT,
+    TRAIN_ROBOTS,
+    RobotData,
+    dagger,
+    distill,
+    format_table,
+    normalized_rewards,
+    save_student,
 )
 from unilegs.training.students import CheckpointError, load_student
 
@@ -38,20 +46,32 @@ def add_parsers(sub) -> None:
     s.add_argument("--epochs", type=int, help="default: the preset's")
     s.add_argument("--dagger", action="store_true", help="refine with DAgger rounds (needs --teachers)")
     s.add_argument("--dagger-rounds", type=int, help="default: the preset's")
-    s.add_argument("--dagger-epochs", type=int, help="epochs of retraining per DAgger round (default: a quarter of "
-                                                      "--epochs, at least 2)")
-    s.add_argument("--dagger-envs", type=int, help="parallel envs of each DAgger rollout (default: the preset's "
-                                                    "collect_envs); more envs = shorter rollouts = more starts")
-    s.add_argument("--init", help="start from this student checkpoint; with --dagger, refine it by DAgger only "
-                                  "(no new offline training)")
+    s.add_argument(
+        "--dagger-epochs",
+        type=int,
+        help="epochs of retraining per DAgger round (default: a quarter of --epochs, at least 2)",
+    )
+    s.add_argument(
+        "--dagger-envs",
+        type=int,
+        help="parallel envs of each DAgger rollout (default: the preset's "
+        "collect_envs); more envs = shorter rollouts = more starts",
+    )
+    s.add_argument(
+        "--init",
+        help="start from this student checkpoint; with --dagger, refine it by DAgger only (no new offline training)",
+    )
     _teacher_args(s)
     s.add_argument("--out", help="checkpoint path (default runs/distill/<kind>.pt)")
     s.add_argument("--seed", type=int, default=0)
 
 
 def _teacher_args(p) -> None:
-    p.add_argument("--teachers", default="models/teachers",
-                   help="folder with <robot>/ or <robot>-cpu/ holding model_*.pt (default models/teachers)")
+    p.add_argument(
+        "--teachers",
+        default="models/teachers",
+        help="folder with <robot>/ or <robot>-cpu/ holding model_*.pt (default models/teachers)",
+    )
     p.add_argument("--teacher", action="append", default=[], help="robot=checkpoint, overrides --teachers")
 
 
@@ -77,8 +97,9 @@ def collect_main(args) -> int:
     teachers = find_teachers(args.teachers, args.teacher, TRAIN_ROBOTS)
     missing = [r for r in TRAIN_ROBOTS if r not in teachers]
     if missing:
-        print(f"unilegs-train collect: no teacher for {missing} (train them with unilegs-train teacher)",
-              file=sys.stderr)
+        print(
+            f"unilegs-train collect: no teacher for {missing} (train them with unilegs-train teacher)", file=sys.stderr
+        )
         if not teachers:
             return 2
     p = DISTILL_PRESETS[args.preset]
@@ -99,8 +120,10 @@ def student_main(args) -> int:
         return 2
     p = DISTILL_PRESETS[args.preset]
     epochs = args.epochs or p.epochs
-    print(f"unilegs-train student: {args.kind} {p.students[args.kind] or '(paper size)'} on "
-          f"{[d.robot for d in datasets]}, {sum(len(d.obs) for d in datasets)} pairs, {epochs} epochs")
+    print(
+        f"unilegs-train student: {args.kind} {p.students[args.kind] or '(paper size)'} on "
+        f"{[d.robot for d in datasets]}, {sum(len(d.obs) for d in datasets)} pairs, {epochs} epochs"
+    )
     model, history, best_val, seconds = None, [], float("nan"), 0.0
     if args.init:
         try:
@@ -109,27 +132,52 @@ def student_main(args) -> int:
             print(f"unilegs-train student: {e}", file=sys.stderr)
             return 2
         if model.kind != args.kind:
-            print(f"unilegs-train student: --init {args.init} is a {model.kind} student, not {args.kind}",
-                  file=sys.stderr)
+            print(
+                f"unilegs-train student: --init {args.init} is a {model.kind} student, not {args.kind}", file=sys.stderr
+            )
             return 2
         history, best_val = meta.get("history", []), meta.get("best_val_mse", best_val)
     if not (args.init and args.dagger):
-        res = distill(datasets, kind=args.kind, epochs=epochs, batch_size=p.batch_size, lr=p.lr,
-                      patience=p.patience, seed=args.seed, hparams=p.students[args.kind], model=model,
-                      descriptor_noise=p.descriptor_noise)
+        res = distill(
+            datasets,
+            kind=args.kind,
+            epochs=epochs,
+            batch_size=p.batch_size,
+            lr=p.lr,
+            patience=p.patience,
+            seed=args.seed,
+            hparams=p.students[args.kind],
+            model=model,
+            descriptor_noise=p.descriptor_noise,
+        )
         model, history, best_val, seconds = res.model, history + res.history, res.best_val, res.seconds
     if args.dagger:
         teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
         t0 = time.perf_counter()
         rounds = args.dagger_rounds or p.dagger_rounds
         envs, dagger_epochs = args.dagger_envs or p.collect_envs, args.dagger_epochs or max(2, epochs // 4)
-        model, datasets = dagger(model, datasets, teachers, rounds, p.dagger_pairs, envs, dagger_epochs,
-                                 p.batch_size, p.lr * 0.5, args.seed, descriptor_noise=p.descriptor_noise)
+        model, datasets = dagger(
+            model,
+            datasets,
+            teachers,
+            rounds,
+            p.dagger_pairs,
+            envs,
+            dagger_epochs,
+            p.batch_size,
+            p.lr * 0.5,
+            args.seed,
+            descriptor_noise=p.descriptor_noise,
+        )
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
     out.parent.mkdir(parents=True, exist_ok=True)
-    save_student(model, out, [d.robot for d in datasets],
-                 {"best_val_mse": best_val, "history": history, "dagger": args.dagger, "init": args.init})
+    save_student(
+        model,
+        out,
+        [d.robot for d in datasets],
+        {"best_val_mse": best_val, "history": history, "dagger": args.dagger, "init": args.init},
+    )
     print(f"unilegs-train student: wrote {out} (best offline val mse {best_val:.5f}, {seconds:.0f} s)")
     return 0
 
@@ -158,8 +206,9 @@ def eval_student_main(args) -> int:
     missing = [r for r in robots if r not in teachers]
     if missing:
         print(f"unilegs-eval: no teacher to normalise {missing}; those rows are left out", file=sys.stderr)
-    table = normalized_rewards(students, teachers, [r for r in robots if r in teachers], args.episodes, args.seed,
-                               args.terrain)
+    table = normalized_rewards(
+        students, teachers, [r for r in robots if r in teachers], args.episodes, args.seed, args.terrain
+    )
     md = format_table(table, list(students))
     print(md)
     out = Path(args.out)
@@ -175,5 +224,10 @@ def bar_plot(table: dict, students: list[str], path: Path) -> None:
     """Grouped bars of normalized reward per robot (Table III), the teacher's level as a dashed line."""
     from unilegs.training.plot import grouped_bars
 
-    grouped_bars({r: {s: table[r][s] for s in students} for r in table}, path, "normalized reward",
-                 "Table III: student return / teacher return", reference=1.0)
+    grouped_bars(
+        {r: {s: table[r][s] for s in students} for r in table},
+        path,
+        "normalized reward",
+        "Table III: student return / teacher return",
+        reference=1.0,
+    )

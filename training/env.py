@@ -34,8 +34,14 @@ from tensordict import TensorDict
 
 from unilegs.binding import RobotBinding, as_index
 from unilegs.contract import (
-    ActionMapping, ObservationHistory, ObservationLayout, TargetLimits, initial_action,
-    observation_frame, pd_torque, projected_gravity,
+    ActionMapping,
+    ObservationHistory,
+    ObservationLayout,
+    TargetLimits,
+    initial_action,
+    observation_frame,
+    pd_torque,
+    projected_gravity,
 )
 from unilegs.mjcf import build_model, home_qpos
 from unilegs.robot import RobotDescription
@@ -44,7 +50,7 @@ from unilegs.training.randomization import DomainRandomizer
 from unilegs.training.rewards import RewardFunction, RewardState, reward_params
 from unilegs.training.terrain import Curriculum, build_terrain
 
-LIN_VEL_SCALE = 2.0      # critic: body linear velocity scale (legged_gym's)
+LIN_VEL_SCALE = 2.0  # critic: body linear velocity scale (legged_gym's)
 
 
 def quat_rotate_inverse(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -63,8 +69,9 @@ class LocomotionEnv(VecEnv):
         seed: seeds every random draw of the env (same seed, same config: identical rollouts).
     """
 
-    def __init__(self, desc: RobotDescription, cfg: dict, num_envs: int | None = None, seed: int = 0,
-                 device: str = "cpu") -> None:
+    def __init__(
+        self, desc: RobotDescription, cfg: dict, num_envs: int | None = None, seed: int = 0, device: str = "cpu"
+    ) -> None:
         env_cfg = cfg["env"]
         self.desc, self.cfg = desc, cfg
         self.num_envs = int(num_envs or env_cfg["num_envs"])
@@ -116,13 +123,13 @@ class LocomotionEnv(VecEnv):
         g = (np.arange(k) - (k - 1) / 2) * sp
         self._scan = np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)  # (k*k, 2) body-yaw-frame offsets
         near = np.abs(self._scan).max(axis=1) <= sp + 1e-9
-        self._scan_near = np.flatnonzero(near)                              # the 3x3 centre: ground under the trunk
+        self._scan_near = np.flatnonzero(near)  # the 3x3 centre: ground under the trunk
 
         # ---- per-env buffers ---------------------------------------------------------------------------------------
         N, n, nf = self.num_envs, desc.num_joints, desc.num_legs
         self.kp, self.kd, self.torque_limit = desc.kp, desc.kd, desc.torque_limit
-        self.action = np.tile(self.init_action, (N, 1))       # a_{t-1} after a step: the frame's prev_action
-        self.action_prev = self.action.copy()                 # a_{t-2}
+        self.action = np.tile(self.init_action, (N, 1))  # a_{t-1} after a step: the frame's prev_action
+        self.action_prev = self.action.copy()  # a_{t-2}
         self.limits = TargetLimits.from_robot(desc)  # the runtime's defaults: the deployed limits, nothing to tune
         self.prev_targets = np.tile(self.mapping.to_targets(self.init_action), (N, 1))
         # raw sensor readings after each substep of the last policy step (slot 0: before it), for observation latency
@@ -143,13 +150,18 @@ class LocomotionEnv(VecEnv):
         return self._obs
 
     def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
-        a = np.clip(np.asarray(actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else actions,
-                               dtype=np.float64), -1.0, 1.0)
+        a = np.clip(
+            np.asarray(
+                actions.detach().cpu().numpy() if isinstance(actions, torch.Tensor) else actions, dtype=np.float64
+            ),
+            -1.0,
+            1.0,
+        )
         # the runtime's limiter (step, torque band with the nominal kp, joint range), applied to the measured q
         r = self.randomizer
         q_meas = self.qpos[:, self._qidx] + r.joint_offset
         targets = self.limits.apply(self.mapping.to_targets(a), self.prev_targets, q_meas, self.kp)
-        held = self.prev_targets                       # what the motors track until the latency has passed
+        held = self.prev_targets  # what the motors track until the latency has passed
         self.prev_targets = targets
         kp, kd, lim, strength = self.kp * r.kp_scale, self.kd * r.kd_scale, self.torque_limit, r.strength
         late = r.action_latency[:, None]
@@ -183,12 +195,29 @@ class LocomotionEnv(VecEnv):
         foot_vel = np.linalg.norm((st["foot_pos"][..., :2] - self.foot_pos_prev[..., :2]) / self.dt, axis=-1)
         self.foot_pos_prev = st["foot_pos"]
 
-        rs = RewardState(dt=self.dt, command=self.commands.commands, lin_vel=st["lin_vel"], ang_vel=st["ang_vel"],
-                         gravity=st["gravity"], q=st["q"], dq=st["dq"], dq_prev=self.dq_prev, tau=self.tau,
-                         default_pose=self.default_pose, base_height=st["base_height"],
-                         height_target=self.desc.base_height, foot_height=st["foot_height"], foot_vel_xy=foot_vel,
-                         contact=contact, first_contact=first_contact, air_time=air_time, action=a,
-                         action_prev=action_prev, action_prev2=action_prev2, **self._reward_params)
+        rs = RewardState(
+            dt=self.dt,
+            command=self.commands.commands,
+            lin_vel=st["lin_vel"],
+            ang_vel=st["ang_vel"],
+            gravity=st["gravity"],
+            q=st["q"],
+            dq=st["dq"],
+            dq_prev=self.dq_prev,
+            tau=self.tau,
+            default_pose=self.default_pose,
+            base_height=st["base_height"],
+            height_target=self.desc.base_height,
+            foot_height=st["foot_height"],
+            foot_vel_xy=foot_vel,
+            contact=contact,
+            first_contact=first_contact,
+            air_time=air_time,
+            action=a,
+            action_prev=action_prev,
+            action_prev2=action_prev2,
+            **self._reward_params,
+        )
         reward, terms = self.reward_fn(rs)
         self.dq_prev = st["dq"]
 
@@ -198,8 +227,10 @@ class LocomotionEnv(VecEnv):
         time_out = (elb.numpy() >= self.max_episode_length) & ~terminated  # a fall on the last step is a fall
         done = terminated | time_out
         self._unstable[:] = False
-        self.extras = {"time_outs": torch.from_numpy(time_out.astype(np.float32)),
-                       "log": self._log(terms, rs, terminated)}
+        self.extras = {
+            "time_outs": torch.from_numpy(time_out.astype(np.float32)),
+            "log": self._log(terms, rs, terminated),
+        }
 
         self.commands.tick()
         self.randomizer.push(self.qvel)
@@ -207,8 +238,12 @@ class LocomotionEnv(VecEnv):
         if len(ids):
             self._reset_envs(ids, fell=terminated[ids])
         self._observe(ids)
-        return (self._obs, torch.from_numpy(reward.astype(np.float32)), torch.from_numpy(done.astype(np.float32)),
-                self.extras)
+        return (
+            self._obs,
+            torch.from_numpy(reward.astype(np.float32)),
+            torch.from_numpy(done.astype(np.float32)),
+            self.extras,
+        )
 
     # ---- public helpers (tests, evaluation) -------------------------------------------------------------------------
     def actor_frame(self) -> np.ndarray:
@@ -269,15 +304,15 @@ class LocomotionEnv(VecEnv):
             "lin_vel": quat_rotate_inverse(quat, qvel[:, 0:3]),
             "ang_vel": qvel[:, 3:6],  # a free joint's angular velocity is already in the body frame
             "gravity": projected_gravity(quat),
-            "q": qpos[:, self._qidx], "dq": qvel[:, self._vidx],
+            "q": qpos[:, self._qidx],
+            "dq": qvel[:, self._vidx],
             "foot_pos": foot_pos,
             "foot_height": foot_pos[..., 2] - self.foot_radius - foot_ground,
             "contact": self.binding.contact(self.sensordata[ids]),
             "base_height": base[:, 2] - ground_base,
         }
 
-    def _scan_points(self, quat: np.ndarray, base: np.ndarray, which: np.ndarray | slice = slice(None)
-                     ) -> np.ndarray:
+    def _scan_points(self, quat: np.ndarray, base: np.ndarray, which: np.ndarray | slice = slice(None)) -> np.ndarray:
         """World x/y (N, k, 2) of height-scan points, rotated by the trunk's yaw only."""
         w, x, y, z = quat.T
         yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
@@ -293,8 +328,9 @@ class LocomotionEnv(VecEnv):
         q = self.qpos[ids][:, self._qidx] + self.randomizer.joint_offset[ids]
         return np.concatenate([sd[:, self._gyro_s], sd[:, self._quat_s], q, self.qvel[ids][:, self._vidx]], axis=1)
 
-    def _frame(self, ids: np.ndarray | slice = slice(None), delayed: bool = False,
-               fresh: np.ndarray | None = None) -> np.ndarray:
+    def _frame(
+        self, ids: np.ndarray | slice = slice(None), delayed: bool = False, fresh: np.ndarray | None = None
+    ) -> np.ndarray:
         """The contract's frame from the IMU sensors and joint state (latency and noise applied when configured).
 
         ``delayed`` (all envs, right after a policy step): each env reads the substep its observation latency points
@@ -309,10 +345,11 @@ class LocomotionEnv(VecEnv):
                 raw = self._readings[self.decimation - r.obs_latency, np.arange(self.num_envs)]
                 if fresh is not None and len(fresh):
                     raw[fresh] = self._readings[self.decimation, fresh]
-        gyro, quat, q, dq = raw[:, :3], raw[:, 3:7], raw[:, 7:7 + n], raw[:, 7 + n:]
+        gyro, quat, q, dq = raw[:, :3], raw[:, 3:7], raw[:, 7 : 7 + n], raw[:, 7 + n :]
         gyro, quat, q, dq = r.perturb(gyro, quat, q, dq)
-        return observation_frame(gyro, quat, self.commands.commands[ids], q, dq, self.action[ids], self.default_pose,
-                                 self.obs_scale)
+        return observation_frame(
+            gyro, quat, self.commands.commands[ids], q, dq, self.action[ids], self.default_pose, self.obs_scale
+        )
 
     def _privileged(self) -> np.ndarray:
         st = self._state()
@@ -322,11 +359,17 @@ class LocomotionEnv(VecEnv):
             pts = self._scan_points(self.qpos[:, 3:7], self.qpos[:, :3])
             ground = self.terrain.height_at(pts[..., 0], pts[..., 1])
             scan = np.clip(ground - self.qpos[:, 2:3] + self.desc.base_height, -1.0, 1.0)
-        return np.concatenate([
-            st["lin_vel"] * LIN_VEL_SCALE, scan, st["contact"].astype(np.float64),
-            np.clip(st["foot_height"], -1.0, 1.0) * 5.0, (st["base_height"] - self.desc.base_height)[:, None] * 5.0,
-            self.randomizer.privileged(),
-        ], axis=1)
+        return np.concatenate(
+            [
+                st["lin_vel"] * LIN_VEL_SCALE,
+                scan,
+                st["contact"].astype(np.float64),
+                np.clip(st["foot_height"], -1.0, 1.0) * 5.0,
+                (st["base_height"] - self.desc.base_height)[:, None] * 5.0,
+                self.randomizer.privileged(),
+            ],
+            axis=1,
+        )
 
     def _observe(self, reset_ids: np.ndarray, refresh_only: bool = False) -> None:
         """Push the newest frame (all envs) or, with ``refresh_only``, only restart the histories of ``reset_ids``."""
@@ -339,8 +382,9 @@ class LocomotionEnv(VecEnv):
                 self.history.reset(frame[reset_ids], reset_ids)
         policy = self.history.flat().copy()  # storage keeps references: never hand out a buffer we overwrite
         critic = np.concatenate([policy, self._privileged().astype(np.float32)], axis=1)
-        self._obs = TensorDict({"policy": torch.from_numpy(policy), "critic": torch.from_numpy(critic)},
-                               batch_size=[self.num_envs])
+        self._obs = TensorDict(
+            {"policy": torch.from_numpy(policy), "critic": torch.from_numpy(critic)}, batch_size=[self.num_envs]
+        )
 
     def _reset_envs(self, ids: np.ndarray, initial: bool = False, fell: np.ndarray | None = None) -> None:
         """New episodes for ``ids``: curriculum step, parameters, pose on the spawn tile, command, buffers."""
@@ -380,11 +424,19 @@ class LocomotionEnv(VecEnv):
         """Per-step means, averaged by rsl_rl's logger over an iteration: reward/<term>, metrics/*, terrain/*."""
         lin_err = np.linalg.norm(rs.command[:, :2] - rs.lin_vel[:, :2], axis=1)
         yaw_err = np.abs(rs.command[:, 2] - rs.ang_vel[:, 2])
-        values = list(terms.mean(axis=1)) + [float(lin_err.mean()), float(yaw_err.mean()),
-                                             float(np.exp(-rs.tracking_coef * lin_err ** 2).mean()),
-                                             float(terminated.mean()), self.curriculum.mean_level]
+        values = list(terms.mean(axis=1)) + [
+            float(lin_err.mean()),
+            float(yaw_err.mean()),
+            float(np.exp(-rs.tracking_coef * lin_err**2).mean()),
+            float(terminated.mean()),
+            self.curriculum.mean_level,
+        ]
         keys = [f"reward/{k}" for k in self.reward_fn.names] + [
-            "metrics/lin_vel_error", "metrics/yaw_rate_error", "metrics/tracking_ratio", "metrics/terminations",
-            "terrain/level"]
+            "metrics/lin_vel_error",
+            "metrics/yaw_rate_error",
+            "metrics/tracking_ratio",
+            "metrics/terminations",
+            "terrain/level",
+        ]
         t = torch.tensor(values, dtype=torch.float32)
         return {k: t[i] for i, k in enumerate(keys)}

@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm import tqdm
 from tensordict import TensorDict
+from tqdm import tqdm
 
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.env import LocomotionEnv
@@ -32,8 +32,14 @@ ActFn = Callable[[np.ndarray], np.ndarray]
 
 # vx, vy, wz; clipped to each robot's command ranges
 DEFAULT_COMMANDS: tuple[tuple[float, float, float], ...] = (
-    (0.5, 0.0, 0.0), (1.0, 0.0, 0.0), (-0.5, 0.0, 0.0), (0.0, 0.3, 0.0),
-    (0.0, 0.0, 0.8), (0.0, 0.0, -0.8), (0.5, 0.0, 0.5), (0.0, 0.0, 0.0),
+    (0.5, 0.0, 0.0),
+    (1.0, 0.0, 0.0),
+    (-0.5, 0.0, 0.0),
+    (0.0, 0.3, 0.0),
+    (0.0, 0.0, 0.8),
+    (0.0, 0.0, -0.8),
+    (0.5, 0.0, 0.5),
+    (0.0, 0.0, 0.0),
 )
 
 
@@ -44,8 +50,15 @@ DYNAMICS = {
 }
 
 
-def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4, difficulty: str = "medium",
-                latency_ms: float = 0.0, dynamics: str = "nominal", leg_length: float = 0.4) -> dict:
+def eval_config(
+    terrain: str = "flat",
+    base: dict | None = None,
+    level: int = 4,
+    difficulty: str = "medium",
+    latency_ms: float = 0.0,
+    dynamics: str = "nominal",
+    leg_length: float = 0.4,
+) -> dict:
     """A reproducible evaluation config: no physics randomisation, noise or pushes; fixed commands; every terrain
     tile at one fixed ``difficulty`` (``unilegs.training.terrain.DIFFICULTY``). Episodes differ only in their initial
     state (joints +-0.05 rad, trunk velocity +-0.1, any heading), drawn from the env's seed, so two policies evaluated
@@ -59,7 +72,7 @@ def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4,
         raise ValueError(f"latency_ms must be in [0, 100], got {latency_ms}")
     cfg = deep_merge(base or load_config("cpu"), {})
     rnd = cfg["randomization"]
-    for item, value in rnd.items():
+    for value in rnd.values():
         if isinstance(value, dict) and "enabled" in value:
             value["enabled"] = False
     rnd["init"] = {"joint_pos": 0.05, "base_vel": 0.1, "yaw": math.pi}
@@ -77,13 +90,23 @@ def eval_config(terrain: str = "flat", base: dict | None = None, level: int = 4,
     return cfg
 
 
-def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat", episodes: int = 2,
-                    commands: tuple[tuple[float, float, float], ...] | None = None, seed: int = 0,
-                    cfg: dict | None = None, level: int = 4, difficulty: str = "medium", latency_ms: float = 0.0,
-                    dynamics: str = "nominal") -> dict:
+def evaluate_policy(
+    desc: RobotDescription,
+    act_fn: ActFn,
+    terrain: str = "flat",
+    episodes: int = 2,
+    commands: tuple[tuple[float, float, float], ...] | None = None,
+    seed: int = 0,
+    cfg: dict | None = None,
+    level: int = 4,
+    difficulty: str = "medium",
+    latency_ms: float = 0.0,
+    dynamics: str = "nominal",
+) -> dict:
     """Score ``act_fn`` on ``desc``; returns the metric means and a per-command breakdown.
 
-    ``commands`` defaults to ``DEFAULT_COMMANDS``; each is run ``episodes`` times (one env each, seeds fixed by ``seed``).
+    ``commands`` defaults to ``DEFAULT_COMMANDS``; each is run ``episodes`` times (one env each, seeds fixed by
+    ``seed``).
     ``terrain`` / ``difficulty`` / ``latency_ms`` / ``dynamics``: see ``eval_config``.
     """
     commands = DEFAULT_COMMANDS if commands is None else commands
@@ -107,8 +130,9 @@ def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat"
     lin_err, yaw_err, track = np.zeros(n), np.zeros(n), np.zeros(n)
     obs = env.get_observations()["policy"].numpy()
     with torch.inference_mode():
-        for _ in tqdm(range(env.max_episode_length), desc=f"eval {desc.name} {terrain}", unit="step", leave=False,
-                      disable=None):  # None: a bar on a terminal only
+        for _ in tqdm(
+            range(env.max_episode_length), desc=f"eval {desc.name} {terrain}", unit="step", leave=False, disable=None
+        ):  # None: a bar on a terminal only
             a = np.asarray(act_fn(obs), dtype=np.float32)
             out, r, done, extras = env.step(torch.from_numpy(a))
             st = env.last_state
@@ -117,7 +141,7 @@ def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat"
             ret += r.numpy() * w
             lin_err += e * w
             yaw_err += np.abs(cmds[:, 2] - st["ang_vel"][:, 2]) * w
-            track += np.exp(-4.0 * e ** 2) * w
+            track += np.exp(-4.0 * e**2) * w
             steps += w
             d = done.numpy() > 0
             fell |= d & active & ~(extras["time_outs"].numpy() > 0)
@@ -126,20 +150,30 @@ def evaluate_policy(desc: RobotDescription, act_fn: ActFn, terrain: str = "flat"
             if not active.any():
                 break
     steps = np.maximum(steps, 1)
-    per_env = {"return": ret, "lin_vel_error": lin_err / steps, "yaw_rate_error": yaw_err / steps,
-               "tracking": track / steps, "fall": fell.astype(np.float64), "seconds": steps * env.dt}
+    per_env = {
+        "return": ret,
+        "lin_vel_error": lin_err / steps,
+        "yaw_rate_error": yaw_err / steps,
+        "tracking": track / steps,
+        "fall": fell.astype(np.float64),
+        "seconds": steps * env.dt,
+    }
     result: dict[str, Any] = {k: float(v.mean()) for k, v in per_env.items() if k != "fall"}
     result["fall_rate"] = float(fell.mean())
     result["episodes"] = n
     result["per_command"] = [
-        {"command": list(map(float, c)),
-         **{k: float(per_env[k][i * episodes:(i + 1) * episodes].mean()) for k in per_env}}
-        for i, c in enumerate(np.clip(np.asarray(commands, dtype=np.float64), lo, hi))]
+        {
+            "command": list(map(float, c)),
+            **{k: float(per_env[k][i * episodes : (i + 1) * episodes].mean()) for k in per_env},
+        }
+        for i, c in enumerate(np.clip(np.asarray(commands, dtype=np.float64), lo, hi))
+    ]
     return result
 
 
-def load_teacher_actor(checkpoint: str | Path, robot: str | None = None) -> tuple[RobotDescription, torch.nn.Module,
-                                                                                     dict]:
+def load_teacher_actor(
+    checkpoint: str | Path, robot: str | None = None
+) -> tuple[RobotDescription, torch.nn.Module, dict]:
     """(description, rsl_rl actor in eval mode, run config) of a teacher checkpoint."""
     from rsl_rl.utils import resolve_class
 
@@ -157,8 +191,9 @@ def load_teacher_actor(checkpoint: str | Path, robot: str | None = None) -> tupl
     actor = cls(dummy, {"actor": ["policy"]}, "actor", desc.num_joints, **kw)
     state = torch.load(checkpoint, map_location="cpu", weights_only=True)
     if not isinstance(state, dict) or "actor_state_dict" not in state:
-        raise KeyError(f"{checkpoint} is not a teacher checkpoint (no actor_state_dict; a student? use "
-                       "unilegs-eval student)")
+        raise KeyError(
+            f"{checkpoint} is not a teacher checkpoint (no actor_state_dict; a student? use unilegs-eval student)"
+        )
     actor.load_state_dict(state["actor_state_dict"])
     return desc, actor.eval(), cfg
 
@@ -179,15 +214,19 @@ def load_teacher(checkpoint: str | Path, robot: str | None = None) -> tuple[Robo
 
 
 def format_result(name: str, res: dict) -> str:
-    lines = [f"{name}: {res['episodes']} episodes of up to 20 s",
-             f"  mean episode return   {res['return']:.3f}",
-             f"  lin-vel error         {res['lin_vel_error']:.3f} m/s",
-             f"  yaw-rate error        {res['yaw_rate_error']:.3f} rad/s",
-             f"  lin-vel tracking      {res['tracking']:.3f} of its maximum",
-             f"  fall rate             {res['fall_rate']:.3f}",
-             "  per command (vx, vy, wz): return / lin err / yaw err / tracking / falls"]
+    lines = [
+        f"{name}: {res['episodes']} episodes of up to 20 s",
+        f"  mean episode return   {res['return']:.3f}",
+        f"  lin-vel error         {res['lin_vel_error']:.3f} m/s",
+        f"  yaw-rate error        {res['yaw_rate_error']:.3f} rad/s",
+        f"  lin-vel tracking      {res['tracking']:.3f} of its maximum",
+        f"  fall rate             {res['fall_rate']:.3f}",
+        "  per command (vx, vy, wz): return / lin err / yaw err / tracking / falls",
+    ]
     for c in res["per_command"]:
         v = ", ".join(f"{x:+.2f}" for x in c["command"])
-        lines.append(f"    ({v}): {c['return']:7.3f} / {c['lin_vel_error']:.3f} / {c['yaw_rate_error']:.3f} / "
-                     f"{c['tracking']:.3f} / {c['fall']:.2f}")
+        lines.append(
+            f"    ({v}): {c['return']:7.3f} / {c['lin_vel_error']:.3f} / {c['yaw_rate_error']:.3f} / "
+            f"{c['tracking']:.3f} / {c['fall']:.2f}"
+        )
     return "\n".join(lines)

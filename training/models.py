@@ -16,8 +16,9 @@ from rsl_rl.utils import resolve_nn_activation
 from tensordict import TensorDict
 
 
-def layernorm_mlp(input_dim: int, output_dim: int, hidden_dims: list[int] | tuple[int, ...],
-                  activation: str = "elu") -> nn.Sequential:
+def layernorm_mlp(
+    input_dim: int, output_dim: int, hidden_dims: list[int] | tuple[int, ...], activation: str = "elu"
+) -> nn.Sequential:
     """Linear -> LayerNorm -> activation for every hidden layer, then a linear output layer."""
     layers: list[nn.Module] = []
     prev = input_dim
@@ -31,11 +32,20 @@ def layernorm_mlp(input_dim: int, output_dim: int, hidden_dims: list[int] | tupl
 class LayerNormMLPModel(MLPModel):
     """``MLPModel`` whose MLP has a LayerNorm after each hidden layer (the paper's teacher)."""
 
-    def __init__(self, obs: TensorDict, obs_groups: dict[str, list[str]], obs_set: str, output_dim: int,
-                 hidden_dims: tuple[int, ...] | list[int] = (1024, 768, 512, 256, 128), activation: str = "elu",
-                 obs_normalization: bool = False, distribution_cfg: dict | None = None) -> None:
-        super().__init__(obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization,
-                         distribution_cfg)
+    def __init__(
+        self,
+        obs: TensorDict,
+        obs_groups: dict[str, list[str]],
+        obs_set: str,
+        output_dim: int,
+        hidden_dims: tuple[int, ...] | list[int] = (1024, 768, 512, 256, 128),
+        activation: str = "elu",
+        obs_normalization: bool = False,
+        distribution_cfg: dict | None = None,
+    ) -> None:
+        super().__init__(
+            obs, obs_groups, obs_set, output_dim, hidden_dims, activation, obs_normalization, distribution_cfg
+        )
         out_dim = self.distribution.input_dim if self.distribution is not None else output_dim
         self.mlp = layernorm_mlp(self._get_latent_dim(), out_dim, list(hidden_dims), activation)
         if self.distribution is not None:

@@ -79,8 +79,9 @@ def plot_runs(runs: list[str | Path], out: str | Path, tag: str = "Train/mean_re
     return _save(fig, out)
 
 
-def grouped_bars(rows: dict[str, dict[str, float]], out: str | Path, ylabel: str, title: str,
-                 reference: float | None = None) -> Path:
+def grouped_bars(
+    rows: dict[str, dict[str, float]], out: str | Path, ylabel: str, title: str, reference: float | None = None
+) -> Path:
     """Bars per row (x groups) and series (colours): Table III (robots x students) or terrains x metrics."""
     names = list(rows)
     series = list(dict.fromkeys(s for r in rows.values() for s in r))

@@ -34,8 +34,10 @@ def _read_toml(name_or_path: str | Path) -> dict:
         return tomllib.loads(path.read_text())
     res = resources.files(CONFIG_PACKAGE).joinpath("training", f"{name_or_path}.toml")
     if not res.is_file():
-        raise ValueError(f"unknown training preset {name_or_path!r}; presets: {', '.join(TRAINING_PRESETS)} "
-                         "(or pass the path of a .toml file)")
+        raise ValueError(
+            f"unknown training preset {name_or_path!r}; presets: {', '.join(TRAINING_PRESETS)} "
+            "(or pass the path of a .toml file)"
+        )
     return tomllib.loads(res.read_text())
 
 
@@ -68,7 +70,13 @@ class ConfigError(ValueError):
     """A training config key that does not exist, or a value of the wrong type; the message names the key."""
 
 
-RUN_KEYS = {"preset": str, "robot": str, "seed": int, "run_name": str, "init": str}  # written by unilegs-train into config.toml
+RUN_KEYS = {
+    "preset": str,
+    "robot": str,
+    "seed": int,
+    "run_name": str,
+    "init": str,
+}  # written by unilegs-train into config.toml
 
 
 ANY_KEY = frozenset({"*"})  # a class that takes **kwargs: any key may be meant for it
@@ -182,6 +190,7 @@ def runner_config(cfg: dict) -> dict:
 def to_toml(cfg: dict) -> str:
     """A config dict as TOML text (tomli-w); ``tomllib`` reads it back identically. TOML has no null: a ``None``
     is refused with the key that holds it (a config never needs one: leave the key out instead)."""
+
     def check(node: Any, path: str) -> None:
         if node is None:
             raise TypeError(f"config key {path} is None; TOML has no null")

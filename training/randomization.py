@@ -3,8 +3,9 @@
 Why per simulation: a Batch shares one model, but ``batch.expand(field)`` gives any model field its own value in each
 simulation, so ground friction, link masses, joint friction and contact softness differ per env without a model per
 env. Motor strength, kp / kd scales and encoder offsets are not MuJoCo parameters here: our PD runs in Python, so
-they are per-env, per-joint arrays the env applies in its PD; latencies are per-env counts of physics steps. Pushes are velocity kicks on the trunk; observation noise perturbs the raw sensor values
-before ``observation_frame`` builds the frame (so the frame itself is always the contract's).
+they are per-env, per-joint arrays the env applies in its PD; latencies are per-env counts of physics steps. Pushes
+are velocity kicks on the trunk; observation noise perturbs the raw sensor values before ``observation_frame`` builds
+the frame (so the frame itself is always the contract's).
 
 Sim-to-real items (the reference models of these robots use joint damping 2 and armature 0.01, real motors differ
 from their nominal gains, encoders are calibrated to a few hundredths of a radian, links add 0-20 ms of latency):
@@ -31,8 +32,15 @@ def _on(cfg: dict, key: str) -> bool:
 class DomainRandomizer:
     """Draws and writes the physical parameters of envs; keeps the per-env values the critic and PD need."""
 
-    def __init__(self, cfg: dict, batch: mujoco.batch.Batch, desc: RobotDescription, rng: np.random.Generator,
-                 control_dt: float, dofs: np.ndarray | slice | None = None) -> None:
+    def __init__(
+        self,
+        cfg: dict,
+        batch: mujoco.batch.Batch,
+        desc: RobotDescription,
+        rng: np.random.Generator,
+        control_dt: float,
+        dofs: np.ndarray | slice | None = None,
+    ) -> None:
         self.cfg, self.batch, self.rng, self.dt = cfg, batch, rng, control_dt
         model = batch.model
         n, nsim = desc.num_joints, batch.nsim
@@ -55,7 +63,7 @@ class DomainRandomizer:
         self.com_offset = np.zeros((nsim, 3))
         self.joint_offset = np.zeros((nsim, n))
         self.action_latency = np.zeros(nsim, dtype=np.int64)  # physics steps before a new target applies
-        self.obs_latency = np.zeros(nsim, dtype=np.int64)     # physics steps the observed state lags
+        self.obs_latency = np.zeros(nsim, dtype=np.int64)  # physics steps the observed state lags
         self.push_timer = np.zeros(nsim, dtype=np.int64)
         # expanded model fields, only for the items that are on (an expanded field costs a little per step)
         if _on(cfg, "ground_friction"):
@@ -142,13 +150,24 @@ class DomainRandomizer:
 
     def privileged(self) -> np.ndarray:
         """(N, 11 + 4n) the drawn parameters, roughly unit-scaled, for the critic."""
-        return np.concatenate([
-            self.friction[:, None], (self.mass_scale - 1.0)[:, None] * 10.0, self.trunk_added[:, None],
-            self.strength - 1.0, (self.kp_scale - 1.0) * 5.0, (self.kd_scale - 1.0) * 5.0,
-            self.damping[:, :1], self.armature[:, :1] * 50.0, self.frictionloss[:, :1] * 5.0,
-            self.com_offset * 25.0, self.joint_offset * 25.0,
-            self.action_latency[:, None] / self.decimation, self.obs_latency[:, None] / self.decimation,
-        ], axis=1)
+        return np.concatenate(
+            [
+                self.friction[:, None],
+                (self.mass_scale - 1.0)[:, None] * 10.0,
+                self.trunk_added[:, None],
+                self.strength - 1.0,
+                (self.kp_scale - 1.0) * 5.0,
+                (self.kd_scale - 1.0) * 5.0,
+                self.damping[:, :1],
+                self.armature[:, :1] * 50.0,
+                self.frictionloss[:, :1] * 5.0,
+                self.com_offset * 25.0,
+                self.joint_offset * 25.0,
+                self.action_latency[:, None] / self.decimation,
+                self.obs_latency[:, None] / self.decimation,
+            ],
+            axis=1,
+        )
 
     # ---- pushes -----------------------------------------------------------------------------------------------------
     def schedule_push(self, ids: np.ndarray) -> None:
@@ -173,8 +192,9 @@ class DomainRandomizer:
     def noisy(self) -> bool:
         return _on(self.cfg, "obs_noise")
 
-    def perturb(self, gyro: np.ndarray, quat: np.ndarray, q: np.ndarray, dq: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def perturb(
+        self, gyro: np.ndarray, quat: np.ndarray, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Noisy copies of the raw sensor values (the inputs of ``observation_frame``); identity when noise is off."""
         if not self.noisy:
             return gyro, quat, q, dq
@@ -194,5 +214,11 @@ def quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product of (N, 4) quaternions in (w, x, y, z) order."""
     aw, ax, ay, az = a.T
     bw, bx, by, bz = b.T
-    return np.column_stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                            aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw])
+    return np.column_stack(
+        [
+            aw * bw - ax * bx - ay * by - az * bz,
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+        ]
+    )

@@ -31,29 +31,29 @@ import numpy as np
 class RewardState:
     """Everything a reward term may read at one policy step, (N, ...) arrays."""
 
-    dt: float                     # policy step (s)
-    command: np.ndarray           # (N, 3) vx, vy, wz
-    lin_vel: np.ndarray           # (N, 3) trunk linear velocity, trunk frame
-    ang_vel: np.ndarray           # (N, 3) trunk angular velocity, trunk frame
-    gravity: np.ndarray           # (N, 3) projected gravity, trunk frame
-    q: np.ndarray                 # (N, n) joint positions
-    dq: np.ndarray                # (N, n) joint velocities
-    dq_prev: np.ndarray           # (N, n) joint velocities one policy step ago
-    tau: np.ndarray               # (N, n) applied joint torques (last physics step)
-    default_pose: np.ndarray      # (n,)
-    base_height: np.ndarray       # (N,) trunk height above the ground
-    height_target: float          # the description's standing height
-    foot_height: np.ndarray       # (N, nf) foot sphere bottom above the ground under it
-    foot_vel_xy: np.ndarray       # (N, nf) horizontal foot speed
-    contact: np.ndarray           # (N, nf) bool
-    first_contact: np.ndarray     # (N, nf) bool: touchdown at this step
-    air_time: np.ndarray          # (N, nf) time in the air so far (at a touchdown: the finished swing)
-    action: np.ndarray            # (N, n) a_t (clipped)
-    action_prev: np.ndarray       # (N, n) a_{t-1}
-    action_prev2: np.ndarray      # (N, n) a_{t-2}
+    dt: float  # policy step (s)
+    command: np.ndarray  # (N, 3) vx, vy, wz
+    lin_vel: np.ndarray  # (N, 3) trunk linear velocity, trunk frame
+    ang_vel: np.ndarray  # (N, 3) trunk angular velocity, trunk frame
+    gravity: np.ndarray  # (N, 3) projected gravity, trunk frame
+    q: np.ndarray  # (N, n) joint positions
+    dq: np.ndarray  # (N, n) joint velocities
+    dq_prev: np.ndarray  # (N, n) joint velocities one policy step ago
+    tau: np.ndarray  # (N, n) applied joint torques (last physics step)
+    default_pose: np.ndarray  # (n,)
+    base_height: np.ndarray  # (N,) trunk height above the ground
+    height_target: float  # the description's standing height
+    foot_height: np.ndarray  # (N, nf) foot sphere bottom above the ground under it
+    foot_vel_xy: np.ndarray  # (N, nf) horizontal foot speed
+    contact: np.ndarray  # (N, nf) bool
+    first_contact: np.ndarray  # (N, nf) bool: touchdown at this step
+    air_time: np.ndarray  # (N, nf) time in the air so far (at a touchdown: the finished swing)
+    action: np.ndarray  # (N, n) a_t (clipped)
+    action_prev: np.ndarray  # (N, n) a_{t-1}
+    action_prev2: np.ndarray  # (N, n) a_{t-2}
     # the reward parameters ([rewards] in base.toml; ``reward_params``)
     tracking_coef: float
-    clearance_height: float       # m (the config's value x the robot's leg length)
+    clearance_height: float  # m (the config's value x the robot's leg length)
     air_time_threshold: float
     max_swing_time: float
     power_distribution_exponent: float
@@ -138,19 +138,51 @@ def stand_still(s: RewardState) -> np.ndarray:
     return np.sum(np.abs(s.q - s.default_pose), axis=1) * ~_moving(s)
 
 
-TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {f.__name__: f for f in (
-    lin_vel_tracking, ang_vel_tracking, lin_vel_z, ang_vel_xy, orientation, joint_acc, joint_power, body_height,
-    foot_clearance, action_rate, smoothness, power_distribution, feet_air_time, swing_height, stand_still)}
-PAPER_TERMS = ("lin_vel_tracking", "ang_vel_tracking", "lin_vel_z", "ang_vel_xy", "orientation", "joint_acc",
-               "joint_power", "body_height", "foot_clearance", "action_rate", "smoothness", "power_distribution")
+TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
+    f.__name__: f
+    for f in (
+        lin_vel_tracking,
+        ang_vel_tracking,
+        lin_vel_z,
+        ang_vel_xy,
+        orientation,
+        joint_acc,
+        joint_power,
+        body_height,
+        foot_clearance,
+        action_rate,
+        smoothness,
+        power_distribution,
+        feet_air_time,
+        swing_height,
+        stand_still,
+    )
+}
+PAPER_TERMS = (
+    "lin_vel_tracking",
+    "ang_vel_tracking",
+    "lin_vel_z",
+    "ang_vel_xy",
+    "orientation",
+    "joint_acc",
+    "joint_power",
+    "body_height",
+    "foot_clearance",
+    "action_rate",
+    "smoothness",
+    "power_distribution",
+)
 
 
 def reward_params(cfg: dict, leg_length: float) -> dict[str, float]:
     """The RewardState parameters of a [rewards] config table (defaults: base.toml only)."""
-    return {"tracking_coef": float(cfg["tracking_coef"]),
-            "clearance_height": float(cfg["clearance_height"]) * leg_length,
-            "air_time_threshold": float(cfg["air_time_threshold"]), "max_swing_time": float(cfg["max_swing_time"]),
-            "power_distribution_exponent": float(cfg["power_distribution_exponent"])}
+    return {
+        "tracking_coef": float(cfg["tracking_coef"]),
+        "clearance_height": float(cfg["clearance_height"]) * leg_length,
+        "air_time_threshold": float(cfg["air_time_threshold"]),
+        "max_swing_time": float(cfg["max_swing_time"]),
+        "power_distribution_exponent": float(cfg["power_distribution_exponent"]),
+    }
 
 
 class RewardFunction:

@@ -16,14 +16,15 @@ import functools
 import mujoco
 import numpy as np
 
-from unilegs.contract import ActionMapping, pd_torque
 from unilegs.binding import RobotBinding
+from unilegs.contract import ActionMapping, pd_torque
 from unilegs.mjcf import build_model, home_qpos
 from unilegs.robot import RobotDescription
 
 
-def _settle(desc: RobotDescription, target: np.ndarray, kp: float, kd: float, seconds: float
-            ) -> tuple[np.ndarray, np.ndarray, float]:
+def _settle(
+    desc: RobotDescription, target: np.ndarray, kp: float, kd: float, seconds: float
+) -> tuple[np.ndarray, np.ndarray, float]:
     """PD towards ``target`` from the home pose; mean (q, tau) over the last quarter, final trunk height."""
     model = build_model(desc)
     data = mujoco.MjData(model)

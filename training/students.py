@@ -31,8 +31,18 @@ from unilegs.robot import RobotDescription
 
 MAX_JOINTS = 24
 # descriptor layouts, in column order: (field, width); column groups below are derived from them by name
-JOINT_DESC_FIELDS = (("hip_xy", 2), ("hip_z", 1), ("axis", 3), ("place_in_leg", 3), ("link_length", 1),
-                     ("joint_range", 2), ("action_range", 2), ("default", 1), ("kp", 1), ("kd", 1))
+JOINT_DESC_FIELDS = (
+    ("hip_xy", 2),
+    ("hip_z", 1),
+    ("axis", 3),
+    ("place_in_leg", 3),
+    ("link_length", 1),
+    ("joint_range", 2),
+    ("action_range", 2),
+    ("default", 1),
+    ("kp", 1),
+    ("kd", 1),
+)
 BASE_DESC_FIELDS = (("trunk_size", 3), ("mass", 1), ("leg_count", 1), ("base_height", 1))
 JOINT_DESC_SIZE = sum(w for _, w in JOINT_DESC_FIELDS)
 BASE_DESC_SIZE = sum(w for _, w in BASE_DESC_FIELDS)
@@ -49,11 +59,20 @@ def joint_descriptor(desc: RobotDescription) -> np.ndarray:
         for k, j in enumerate(leg.joints):
             place = np.eye(3)[k]
             center, half = 0.5 * (j.action_lower + j.action_upper), 0.5 * (j.action_upper - j.action_lower)
-            rows.append(np.concatenate([
-                np.asarray(leg.origin) / 0.3, np.asarray(j.axis), place, [links[k] / 0.3],
-                np.clip([j.lower, j.upper], -math.pi, math.pi) / math.pi, [center, half], [j.default],
-                [desc.kp / 50.0, desc.kd],
-            ]))
+            rows.append(
+                np.concatenate(
+                    [
+                        np.asarray(leg.origin) / 0.3,
+                        np.asarray(j.axis),
+                        place,
+                        [links[k] / 0.3],
+                        np.clip([j.lower, j.upper], -math.pi, math.pi) / math.pi,
+                        [center, half],
+                        [j.default],
+                        [desc.kp / 50.0, desc.kd],
+                    ]
+                )
+            )
     out = np.asarray(rows, dtype=np.float32)
     assert out.shape[1] == JOINT_DESC_SIZE
     return out
@@ -61,8 +80,9 @@ def joint_descriptor(desc: RobotDescription) -> np.ndarray:
 
 def base_descriptor(desc: RobotDescription) -> np.ndarray:
     """(BASE_DESC_SIZE,) trunk size, mass, leg count and standing height."""
-    return np.concatenate([np.asarray(desc.trunk_size) / 0.5, [desc.total_mass / 30.0, desc.num_legs / 8.0,
-                                                               desc.base_height / 0.4]]).astype(np.float32)
+    return np.concatenate(
+        [np.asarray(desc.trunk_size) / 0.5, [desc.total_mass / 30.0, desc.num_legs / 8.0, desc.base_height / 0.4]]
+    ).astype(np.float32)
 
 
 # ---- descriptor augmentation (training only) ------------------------------------------------------------------------
@@ -89,8 +109,9 @@ JOINT_OFFSET_COLUMNS = _columns(JOINT_DESC_FIELDS, "hip_xy", "joint_range", "act
 BASE_SCALE_COLUMNS = _columns(BASE_DESC_FIELDS, "trunk_size", "mass", "base_height")  # leg count stays exact
 
 
-def augment_descriptors(base_desc: torch.Tensor, joint_desc: torch.Tensor, strength: float,
-                        generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+def augment_descriptors(
+    base_desc: torch.Tensor, joint_desc: torch.Tensor, strength: float, generator: torch.Generator | None = None
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Per-sample jitter of (B, 6) / (B, J, 17) descriptors: magnitudes times exp(U(-s, s)), positions and angles
     plus N(0, (s/10)^2) in their unit-scaled form (s = 0.4: x0.67..1.49, ~1.2 cm, ~0.1 rad). One-hot columns
     (axis, place in the leg) and the leg count are left exact. ``strength`` 0 returns the inputs."""
@@ -127,19 +148,28 @@ class TransformerStudent(nn.Module):
         super().__init__()
         self.kind = "transformer"
         self.hparams = {"d_model": d_model, "heads": heads, "layers": layers, "ff": ff}
-        self.joint_embed = nn.Sequential(nn.Linear(JOINT_OBS_SIZE + JOINT_DESC_SIZE, d_model), nn.GELU(),
-                                         nn.Linear(d_model, d_model))
-        self.base_embed = nn.Sequential(nn.Linear(BASE_OBS_SIZE + BASE_DESC_SIZE, d_model), nn.GELU(),
-                                        nn.Linear(d_model, d_model))
-        layer = nn.TransformerEncoderLayer(d_model, heads, ff, dropout=0.0, batch_first=True, norm_first=True,
-                                           activation="gelu")
+        self.joint_embed = nn.Sequential(
+            nn.Linear(JOINT_OBS_SIZE + JOINT_DESC_SIZE, d_model), nn.GELU(), nn.Linear(d_model, d_model)
+        )
+        self.base_embed = nn.Sequential(
+            nn.Linear(BASE_OBS_SIZE + BASE_DESC_SIZE, d_model), nn.GELU(), nn.Linear(d_model, d_model)
+        )
+        layer = nn.TransformerEncoderLayer(
+            d_model, heads, ff, dropout=0.0, batch_first=True, norm_first=True, activation="gelu"
+        )
         # enable_nested_tensor=False: the nested fast path zeroes padded tokens, which ONNX would not reproduce
         self.encoder = nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
         self.norm = nn.LayerNorm(d_model)
         self.head = nn.Sequential(nn.Linear(d_model, d_model // 2), nn.GELU(), nn.Linear(d_model // 2, 1))
 
-    def forward(self, base_obs: torch.Tensor, joint_obs: torch.Tensor, base_desc: torch.Tensor,
-                joint_desc: torch.Tensor, pad_mask: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        base_obs: torch.Tensor,
+        joint_obs: torch.Tensor,
+        base_desc: torch.Tensor,
+        joint_desc: torch.Tensor,
+        pad_mask: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Actions (B, J). ``pad_mask`` (B, J) is True at padded joints (their outputs are meaningless)."""
         joints = self.joint_embed(torch.cat([joint_obs, joint_desc], dim=-1))
         base = self.base_embed(torch.cat([base_obs, base_desc], dim=-1)).unsqueeze(1)
@@ -166,8 +196,14 @@ class MLPStudent(nn.Module):
         layers.append(nn.Linear(size, MAX_JOINTS))
         self.net = nn.Sequential(*layers)
 
-    def forward(self, base_obs: torch.Tensor, joint_obs: torch.Tensor, base_desc: torch.Tensor,
-                joint_desc: torch.Tensor, pad_mask: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(
+        self,
+        base_obs: torch.Tensor,
+        joint_obs: torch.Tensor,
+        base_desc: torch.Tensor,
+        joint_desc: torch.Tensor,
+        pad_mask: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         b, j = joint_obs.shape[:2]
         pad = MAX_JOINTS - j
         valid = torch.ones(b, j, 1, dtype=joint_obs.dtype) if pad_mask is None else (~pad_mask).unsqueeze(-1).float()
@@ -212,8 +248,9 @@ def unsafe_pickle_reason(e: Exception) -> str:
     """One line for a checkpoint that ``torch.load(weights_only=True)`` refused (torch's own text is a paragraph that
     suggests loading it unsafely)."""
     detail = next((ln.strip() for ln in str(e).splitlines() if "GLOBAL" in ln), "")
-    return ("it holds Python objects other than tensors and plain data, which could run code when loaded"
-            + (f" ({detail})" if detail else ""))
+    return "it holds Python objects other than tensors and plain data, which could run code when loaded" + (
+        f" ({detail})" if detail else ""
+    )
 
 
 def load_student(path: str | Path) -> tuple[nn.Module, dict]:

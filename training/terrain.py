@@ -38,8 +38,8 @@ def make_tile(kind: str, d: float, n: int, cfg: dict, leg_length: float, rng: np
     half, plat = size / 2.0, float(cfg["platform"]) / 2.0
     c = (np.arange(n) + 0.5) / n * size - half  # cell centres
     x, y = np.meshgrid(c, c)
-    r = np.maximum(np.abs(x), np.abs(y))        # Chebyshev distance: square pyramids
-    ramp = half - np.maximum(r, plat)           # 0 at the border, largest on the platform
+    r = np.maximum(np.abs(x), np.abs(y))  # Chebyshev distance: square pyramids
+    ramp = half - np.maximum(r, plat)  # 0 at the border, largest on the platform
     if kind == "flat":
         return np.zeros((n, n))
     if kind in ("slope_up", "slope_down"):
@@ -93,8 +93,9 @@ def column_types(cfg: dict) -> list[str]:
     if cfg["kind"] in TILE_TYPES:  # one tile type everywhere (evaluation per terrain, or a specialist)
         return [cfg["kind"]] * ncol
     if cfg["kind"] != "mixed":
-        raise ValueError(f"terrain.kind must be flat, mixed or a tile type ({', '.join(TILE_TYPES)}), "
-                         f"got {cfg['kind']!r}")
+        raise ValueError(
+            f"terrain.kind must be flat, mixed or a tile type ({', '.join(TILE_TYPES)}), got {cfg['kind']!r}"
+        )
     props = {k: float(v) for k, v in cfg["proportions"].items() if float(v) > 0}
     for k in props:
         if k not in TILE_TYPES:
@@ -119,8 +120,8 @@ class TerrainGrid:
     tile_size: float
     num_levels: int
     col_types: list[str]
-    centers: np.ndarray          # (num_levels, num_cols, 2) x/y of each tile's centre
-    platform_z: np.ndarray       # (num_levels, num_cols) spawn-platform heights
+    centers: np.ndarray  # (num_levels, num_cols, 2) x/y of each tile's centre
+    platform_z: np.ndarray  # (num_levels, num_cols) spawn-platform heights
 
     @property
     def num_cols(self) -> int:
@@ -137,8 +138,9 @@ class TerrainGrid:
         v = np.clip((np.asarray(y) + self.field.size / 2) / spacing, 0, n - 1 - 1e-9)
         i0, j0 = v.astype(np.int64), u.astype(np.int64)  # row from y, column from x
         fv, fu = v - i0, u - j0
-        return ((1 - fv) * ((1 - fu) * h[i0, j0] + fu * h[i0, j0 + 1])
-                + fv * ((1 - fu) * h[i0 + 1, j0] + fu * h[i0 + 1, j0 + 1]))
+        return (1 - fv) * ((1 - fu) * h[i0, j0] + fu * h[i0, j0 + 1]) + fv * (
+            (1 - fu) * h[i0 + 1, j0] + fu * h[i0 + 1, j0 + 1]
+        )
 
 
 def build_terrain(cfg: dict, leg_length: float, rng: np.random.Generator) -> TerrainGrid:
@@ -149,7 +151,7 @@ def build_terrain(cfg: dict, leg_length: float, rng: np.random.Generator) -> Ter
     levels, types = int(cfg["num_levels"]), column_types(cfg)
     n_tile = int(round(tile / res))
     n_border = int(round(float(cfg["border"]) / res))
-    side_tiles = max(levels, len(types))   # HeightField is square: pad the shorter side with flat ground
+    side_tiles = max(levels, len(types))  # HeightField is square: pad the shorter side with flat ground
     n = side_tiles * n_tile + 2 * n_border + 1
     heights = np.zeros((n, n))
     size = (n - 1) * res
@@ -159,8 +161,8 @@ def build_terrain(cfg: dict, leg_length: float, rng: np.random.Generator) -> Ter
         d = lv / max(levels - 1, 1)
         for col, kind in enumerate(types):
             h = make_tile(kind, d, n_tile, cfg, leg_length, rng)
-            r0, c0 = n_border + col * n_tile, n_border + lv * n_tile   # rows = y = column index, cols = x = level
-            heights[r0:r0 + n_tile, c0:c0 + n_tile] = h
+            r0, c0 = n_border + col * n_tile, n_border + lv * n_tile  # rows = y = column index, cols = x = level
+            heights[r0 : r0 + n_tile, c0 : c0 + n_tile] = h
             centers[lv, col] = (c0 + n_tile / 2) * res - size / 2, (r0 + n_tile / 2) * res - size / 2
             platform[lv, col] = h[n_tile // 2, n_tile // 2]
     return TerrainGrid(HeightField(heights, size), tile, levels, types, centers, platform)
@@ -177,8 +179,9 @@ class Curriculum:
         self.cols = np.arange(num_envs) % grid.num_cols
         self.jitter = float(cfg["spawn_jitter"])
 
-    def update(self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray,
-               fell: np.ndarray | None = None) -> None:
+    def update(
+        self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray, fell: np.ndarray | None = None
+    ) -> None:
         """Move ``ids`` up one level after walking past half a tile, down after a fall or after walking less than
         half the commanded distance."""
         if not self.enabled or len(ids) == 0:

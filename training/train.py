@@ -50,16 +50,20 @@ class ProgressLogger(Logger):
         err = [float(e["metrics/lin_vel_error"]) for e in self.ep_extras if "metrics/lin_vel_error" in e]
         ratio = [float(e["metrics/tracking_ratio"]) for e in self.ep_extras if "metrics/tracking_ratio" in e]
         with contextlib.redirect_stdout(io.StringIO()):
-            super().log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time,
-                        learn_time=learn_time, **kw)
+            super().log(
+                it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time, **kw
+            )
         rew = statistics.mean(self.rewbuffer) if self.rewbuffer else float("nan")
         length = statistics.mean(self.lenbuffer) if self.lenbuffer else float("nan")
         self.elapsed_s += collect_time + learn_time
-        print(f"it {it:5d}/{total_it} | {steps / (collect_time + learn_time):7.0f} steps/s "
-              f"(collect {collect_time:.2f}s, learn {learn_time:.2f}s) | reward {rew:7.3f} | ep len {length:6.1f} | "
-              f"lin-vel err {np.mean(err) if err else float('nan'):.3f} m/s | "
-              f"tracking {np.mean(ratio) if ratio else float('nan'):.3f} | "
-              f"std {kw['action_std'].mean().item():.3f} | {self.elapsed_s / 60:6.2f} min", flush=True)
+        print(
+            f"it {it:5d}/{total_it} | {steps / (collect_time + learn_time):7.0f} steps/s "
+            f"(collect {collect_time:.2f}s, learn {learn_time:.2f}s) | reward {rew:7.3f} | ep len {length:6.1f} | "
+            f"lin-vel err {np.mean(err) if err else float('nan'):.3f} m/s | "
+            f"tracking {np.mean(ratio) if ratio else float('nan'):.3f} | "
+            f"std {kw['action_std'].mean().item():.3f} | {self.elapsed_s / 60:6.2f} min",
+            flush=True,
+        )
         if self.max_minutes is not None and self.elapsed_s >= 60.0 * self.max_minutes:
             raise TimeBudgetReached(it)
 
@@ -69,8 +73,9 @@ def set_threads(cfg: dict) -> None:
     torch.set_num_threads(n)
 
 
-def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: int = 0,
-                num_envs: int | None = None) -> tuple[LocomotionEnv, OnPolicyRunner]:
+def make_runner(
+    desc: RobotDescription, cfg: dict, log_dir: str | None, seed: int = 0, num_envs: int | None = None
+) -> tuple[LocomotionEnv, OnPolicyRunner]:
     """The env and the PPO runner of a config; a fresh actor starts at the standing action (``runner.stand_init``)."""
     set_threads(cfg)
     torch.manual_seed(seed)
@@ -82,8 +87,16 @@ def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: in
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints both networks; the config file has them
         runner = OnPolicyRunner(env, rcfg, log_dir=log_dir, device="cpu")
     old = runner.logger
-    runner.logger = ProgressLogger(log_dir=log_dir, cfg=rcfg, env_cfg=cfg, num_envs=env.num_envs,
-                                   is_distributed=False, gpu_world_size=1, gpu_global_rank=0, device="cpu")
+    runner.logger = ProgressLogger(
+        log_dir=log_dir,
+        cfg=rcfg,
+        env_cfg=cfg,
+        num_envs=env.num_envs,
+        is_distributed=False,
+        gpu_world_size=1,
+        gpu_global_rank=0,
+        device="cpu",
+    )
     runner.logger.git_status_repos = []  # rsl_rl would diff its own site-packages install; nothing to record there
     del old
     if cfg["runner"]["fused_adam"] and rcfg["algorithm"].get("optimizer", "adam") == "adam":
@@ -97,14 +110,26 @@ def make_runner(desc: RobotDescription, cfg: dict, log_dir: str | None, seed: in
 
 
 def latest_checkpoint(run_dir: str | Path) -> Path | None:
-    ckpts = [(int(m.group(1)), p) for p in Path(run_dir).glob("model_*.pt")
-             if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))]
+    ckpts = [
+        (int(m.group(1)), p)
+        for p in Path(run_dir).glob("model_*.pt")
+        if (m := re.fullmatch(r"model_(\d+)\.pt", p.name))
+    ]
     return max(ckpts)[1] if ckpts else None
 
 
-def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume: bool = False,
-          terrain: str | None = None, out: str | Path | None = None, seed: int = 0,
-          overrides: dict | None = None, max_minutes: float | None = None, init: str | Path | None = None) -> Path:
+def train(
+    robot: str,
+    preset: str = "cpu",
+    iterations: int | None = None,
+    resume: bool = False,
+    terrain: str | None = None,
+    out: str | Path | None = None,
+    seed: int = 0,
+    overrides: dict | None = None,
+    max_minutes: float | None = None,
+    init: str | Path | None = None,
+) -> Path:
     """Train a teacher; returns the run directory. ``max_minutes`` ends it earlier, by training time; ``init``
     starts the actor (weights, observation normaliser, action std) from another teacher's checkpoint of the same
     robot, e.g. a flat-ground teacher fine-tuned on terrain and randomised dynamics (the critic starts fresh)."""
@@ -120,8 +145,10 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
     else:
         old = latest_checkpoint(run_dir)
         if old is not None:  # a new run would interleave its model_N.pt with the old run's, and pack the wrong one
-            raise FileExistsError(f"{run_dir} already holds checkpoints of an earlier run (newest {old.name}); pass "
-                                  "--resume to continue it, or --out a new directory")
+            raise FileExistsError(
+                f"{run_dir} already holds checkpoints of an earlier run (newest {old.name}); pass "
+                "--resume to continue it, or --out a new directory"
+            )
         over = dict(overrides or {})
         if terrain:
             over.setdefault("terrain", {})["kind"] = terrain
@@ -154,17 +181,21 @@ def train(robot: str, preset: str = "cpu", iterations: int | None = None, resume
         print(f"actor initialised from {init}", flush=True)
     save_config(cfg, run_dir / "config.toml")
     n = int(iterations if iterations is not None else cfg["runner"]["max_iterations"])
-    print(f"unilegs-train: {desc.name}, preset {cfg['preset']}, terrain {cfg['terrain']['kind']}, "
-          f"{env.num_envs} envs, obs {env.obs_dims}, {n} iterations -> {run_dir} (setup {time.time() - t0:.1f}s)",
-          flush=True)
+    print(
+        f"unilegs-train: {desc.name}, preset {cfg['preset']}, terrain {cfg['terrain']['kind']}, "
+        f"{env.num_envs} envs, obs {env.obs_dims}, {n} iterations -> {run_dir} (setup {time.time() - t0:.1f}s)",
+        flush=True,
+    )
     runner.logger.max_minutes = max_minutes
     try:
         runner.learn(n, init_at_random_ep_len=not resume)
     except TimeBudgetReached:  # raised from the logger, before rsl_rl saved this iteration: save and close as it would
         runner.save(str(run_dir / f"model_{runner.current_learning_iteration}.pt"))
         runner.logger.stop_logging_writer()
-        print(f"unilegs-train: --max-minutes {max_minutes:g} reached after iteration "
-              f"{runner.current_learning_iteration}", flush=True)
+        print(
+            f"unilegs-train: --max-minutes {max_minutes:g} reached after iteration {runner.current_learning_iteration}",
+            flush=True,
+        )
     return run_dir
 
 

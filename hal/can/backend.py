@@ -52,8 +52,14 @@ ImuSource = Callable[[], tuple[np.ndarray, np.ndarray, np.ndarray]]
 _MOTOR_KEYS = {"id", "direction", "offset"}
 # (low, high, low excluded) of every number a config may hold; a typo such as rate_hz = 0 or damp_kd = -5 (damping
 # with kd 0) is refused here, with the key named, before the bus is opened
-_NUMBERS = {"master_id": (0, 0x7FF, False), "rate_hz": (0.0, 2000.0, True), "reply_timeout_s": (0.0, 10.0, True),
-            "connect_timeout_s": (0.0, 60.0, True), "damp_kd": (0.0, 100.0, True), "close_damp_s": (0.0, 10.0, False)}
+_NUMBERS = {
+    "master_id": (0, 0x7FF, False),
+    "rate_hz": (0.0, 2000.0, True),
+    "reply_timeout_s": (0.0, 10.0, True),
+    "connect_timeout_s": (0.0, 60.0, True),
+    "damp_kd": (0.0, 100.0, True),
+    "close_damp_s": (0.0, 10.0, False),
+}
 _TOP_KEYS = {*_NUMBERS, "interface", "channel", "bus_kwargs", "defaults", "motors"}
 
 
@@ -182,7 +188,8 @@ class CanHal(HardwareInterface):
         while time.monotonic() < end and not np.all(np.isfinite(self._reply_t)):
             self._send_all()  # "exit motor mode": harmless, and every motor answers it
             time.sleep(0.02)
-        silent = [f"{n} (id {mid})" for n, mid, t in zip(self.joint_names, self.ids, self._reply_t) if t == -np.inf]
+        replies = zip(self.joint_names, self.ids, self._reply_t, strict=True)
+        silent = [f"{n} (id {mid})" for n, mid, t in replies if t == -np.inf]
         if silent:
             self._shutdown_bus()
             raise HalError(
@@ -259,11 +266,14 @@ class CanHal(HardwareInterface):
         self._frames = [pack_command(0.0, 0.0, 0.0, self.damp_kd, 0.0, r) for r in self.ranges]
 
     def _send_frames(self, frames: list[bytes]) -> None:
-        for i, (mid, data) in enumerate(zip(self.ids, frames)):
+        bus = self._bus
+        if bus is None:  # not open (or already shut): nothing to send on
+            return
+        for i, (mid, data) in enumerate(zip(self.ids, frames, strict=True)):
             try:
                 # A bounded send: with no ACK on the bus (motors unpowered) the kernel queue fills and an unbounded
                 # send would block damp() for ever.
-                self._bus.send(can.Message(arbitration_id=mid, data=data, is_extended_id=False), timeout=0.005)
+                bus.send(can.Message(arbitration_id=mid, data=data, is_extended_id=False), timeout=0.005)
             except can.CanError:
                 self._stats["send_errors"] += 1
                 continue

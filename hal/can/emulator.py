@@ -60,13 +60,13 @@ _MAX_STEP = 0.0005
 class CanFaults:
     """Motor-bus faults (see the module docstring); they apply to the ids in ``motors``, or to all when None."""
 
-    drop: float = 0.0            # probability of dropping a reply
-    delay_s: float = 0.0         # every reply is sent this late
-    duplicate: float = 0.0       # probability of sending a reply twice
-    corrupt: float = 0.0         # probability of a reply with a wrong motor id or a wrong length
-    freeze: bool = False         # the motor controller hangs: no reply, frames ignored, last command kept
-    nan: bool = False            # the all-ones sentinel instead of p, v, tau (no NaN in fixed point)
-    silence: bool = False        # stop replying
+    drop: float = 0.0  # probability of dropping a reply
+    delay_s: float = 0.0  # every reply is sent this late
+    duplicate: float = 0.0  # probability of sending a reply twice
+    corrupt: float = 0.0  # probability of a reply with a wrong motor id or a wrong length
+    freeze: bool = False  # the motor controller hangs: no reply, frames ignored, last command kept
+    nan: bool = False  # the all-ones sentinel instead of p, v, tau (no NaN in fixed point)
+    silence: bool = False  # stop replying
     motors: frozenset[int] | None = None
 
     def applies(self, motor_id: int) -> bool:
@@ -144,10 +144,13 @@ class MitMotorEmulator:
         with self._lock:
             ms = list(self.motors.values())
             firsts = [m.first_damp_t for m in ms if m.first_damp_t is not None]
-            return {"frames": sum(m.frames for m in ms), "kp_frames": sum(m.kp_frames for m in ms),
-                    "damp_frames": sum(m.damp_frames for m in ms),
-                    "kp_after_damp": sum(m.kp_after_damp for m in ms),
-                    "first_damp_t": min(firsts) if firsts else None}
+            return {
+                "frames": sum(m.frames for m in ms),
+                "kp_frames": sum(m.kp_frames for m in ms),
+                "damp_frames": sum(m.damp_frames for m in ms),
+                "kp_after_damp": sum(m.kp_after_damp for m in ms),
+                "first_damp_t": min(firsts) if firsts else None,
+            }
 
     def snapshot(self, motor_id: int) -> EmulatedMotor:
         with self._lock:

@@ -15,7 +15,6 @@ code, a 7-byte Katz reply adds the bus voltage.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])

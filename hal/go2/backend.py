@@ -38,8 +38,8 @@ Design decisions, and why:
 
 from __future__ import annotations
 
-import os
 import contextlib
+import os
 import threading
 import time
 from collections.abc import Sequence
@@ -102,12 +102,18 @@ class Go2Hal(HardwareInterface):
     ) -> None:
         number("cmd_rate_hz", cmd_rate_hz, 0.0, 2000.0, lo_open=True, unit="Hz")
         number("damp_kd", damp_kd, 0.0, 100.0, lo_open=True)
-        for name, value in (("state_timeout_s", state_timeout_s), ("command_timeout_s", command_timeout_s),
-                            ("max_state_age_s", max_state_age_s)):
+        for name, value in (
+            ("state_timeout_s", state_timeout_s),
+            ("command_timeout_s", command_timeout_s),
+            ("max_state_age_s", max_state_age_s),
+        ):
             if value is not None:
                 number(name, value, 0.0, 60.0, lo_open=True, unit="s")
-        for name, value in (("connect_timeout_s", connect_timeout_s), ("owner_check_s", owner_check_s),
-                            ("close_damp_s", close_damp_s)):
+        for name, value in (
+            ("connect_timeout_s", connect_timeout_s),
+            ("owner_check_s", owner_check_s),
+            ("close_damp_s", close_damp_s),
+        ):
             number(name, value, 0.0, 600.0, unit="s")
         number("contact_threshold", contact_threshold, 0.0, 32767.0)
         self.joint_names = tuple(joint_names)
@@ -142,7 +148,7 @@ class Go2Hal(HardwareInterface):
         self._sample_t = 0.0  # local time at which the newest state was sampled on the robot (estimated)
         self._timely_t = 0.0  # local arrival of the last frame within max_state_age_s of its sampling
         self._controllers: set[str] = set()  # other unilegs controllers' session ids (liveliness tokens)
-        self._token = None
+        self._token: zenoh.LivelinessToken | None = None
         self._stats: dict = self._fresh_stats()
 
         self._cmd_lock = threading.RLock()  # guards the target frame, every put and the lifecycle transitions
@@ -269,7 +275,7 @@ class Go2Hal(HardwareInterface):
         if self._link_late(time.monotonic()):
             raise HalError(
                 f"LowState on {self.opts.lowstate_key} arrives late (the last frame {self.stats['state_age_ms']:.0f} "
-                f"ms after the robot's tick, limit {self.max_state_age_s * 1e3:.0f} ms); refusing to enable"
+                f"ms after the robot's tick, limit {self._ms(self.max_state_age_s)} ms); refusing to enable"
             )
         with self._cmd_lock:  # start from damping; the base class makes it ACTIVE under the same lock
             self._set_damping_frame()
@@ -356,9 +362,11 @@ class Go2Hal(HardwareInterface):
         if self.state_timeout_s is not None and state_age > self.state_timeout_s:
             self._fault(f"LowState stale for {state_age * 1e3:.0f} ms")
         elif self._link_late(now):
-            self._fault(f"LowState late: every frame for {self.state_age_hold_s * 1e3:.0f} ms arrived more than "
-                        f"{self.max_state_age_s * 1e3:.0f} ms after the robot's tick said it was sampled (last "
-                        f"{self.stats['state_age_ms']:.0f} ms): a slow or congested link")
+            self._fault(
+                f"LowState late: every frame for {self._ms(self.state_age_hold_s)} ms arrived more than "
+                f"{self._ms(self.max_state_age_s)} ms after the robot's tick said it was sampled (last "
+                f"{self.stats['state_age_ms']:.0f} ms): a slow or congested link"
+            )
         elif self.command_timeout_s is not None and last_write is not None:
             if now - last_write > self.command_timeout_s:
                 self._fault(f"no write() for {(now - last_write) * 1e3:.0f} ms")
@@ -368,11 +376,16 @@ class Go2Hal(HardwareInterface):
         ``state_age_hold_s`` (no frames at all is the stale-state watchdog's case, with its own limit). A stall of
         this process is not a late link: the frames queued meanwhile are processed together and the newest of them
         is timely again."""
-        if self.max_state_age_s is None:
+        hold = self.state_age_hold_s
+        if self.max_state_age_s is None or hold is None:
             return False
         with self._state_lock:
             timely, last = self._timely_t, self._state_t
-        return now - timely > self.state_age_hold_s and now - last < self.state_age_hold_s
+        return now - timely > hold and now - last < hold
+
+    @staticmethod
+    def _ms(seconds: float | None) -> str:
+        return "-" if seconds is None else f"{seconds * 1e3:.0f}"
 
     def _fault(self, why: str) -> None:
         self.last_fault, self.last_fault_t = why, time.monotonic()
@@ -410,6 +423,8 @@ class Go2Hal(HardwareInterface):
         """Map the robot's tick onto the local clock (caller holds _state_lock). The offset is the smallest
         local-minus-robot time seen: the least-delayed frame. It may creep up by ``CLOCK_DRIFT`` (crystal drift, NTP
         slew), so a steady delay that starts mid-run shows as age for tens of seconds, not forever."""
+        if self._tick_ms is None:  # called after a frame with a tick was taken
+            return
         robot_t = self._tick_ms / 1e3
         offset = t - robot_t
         if self._offset is None:
@@ -434,8 +449,10 @@ class Go2Hal(HardwareInterface):
             self._foreign_t = time.monotonic()
             self._stats["foreign_lowcmd"] += 1
         if self.lifecycle is Lifecycle.ACTIVE:  # a second commander appeared while we drive the robot
-            self._fault(f"another process is publishing {self.opts.lowcmd_key} while we command the robot "
-                        "(a second controller); damping")
+            self._fault(
+                f"another process is publishing {self.opts.lowcmd_key} while we command the robot "
+                "(a second controller); damping"
+            )
 
     def _controller_key(self, session: str) -> str:
         return f"unilegs/controller/{self.opts.lowcmd_key}/{session}"
@@ -458,9 +475,12 @@ class Go2Hal(HardwareInterface):
         scope = f" --scope {self.opts.prefix}" if self.opts.prefix else ""
         prefix = f" --key-prefix {self.opts.prefix}" if self.opts.prefix else ""
         why = f"; frames did arrive but were rejected {bad} (last: {st['last_bad_frame']})" if bad else ""
-        head = (f"no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s "
-                f"({self.opts.describe()}){why}" if opened else
-                f"so no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s")
+        head = (
+            f"no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s "
+            f"({self.opts.describe()}){why}"
+            if opened
+            else f"so no valid LowState on zenoh key '{key}' within {self.connect_timeout_s:.1f} s"
+        )
         return (
             f"{head}. For a local test start the emulator: `unilegs-emulate go2` "
             f"(it serves tcp/127.0.0.1:{self.opts.port}). For the robot run zenoh-bridge-dds on it "

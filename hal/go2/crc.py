@@ -59,7 +59,7 @@ def crc32_words(data: bytes | bytearray | memoryview) -> int:
 
 def crc32_struct(image: bytes | bytearray | memoryview | np.ndarray) -> int:
     """The SDK CRC of a whole C struct image: all 32-bit words except the final crc word."""
-    view = memoryview(image).cast("B")
+    view = memoryview(image).cast("B")  # type: ignore[arg-type]  # ndarray exports the buffer protocol
     return crc32_words(view[: (len(view) // 4 - 1) * 4])
 
 

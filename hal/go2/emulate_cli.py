@@ -23,13 +23,20 @@ import signal
 import sys
 import time
 
-from unilegs.checks import number
+from unilegs.checks import OneLineParser, number
 from unilegs.hal.go2.emulator import EmulatorFaults, Go2Emulator, RemoteScript
 from unilegs.hal.go2.transport import DEFAULT_PORT, ZenohOptions
 from unilegs.robot import DescriptionError, load_robot
 
-FAULTS = {"drop": ("drop", float), "delay": ("delay_s", lambda v: float(v) / 1e3), "duplicate": ("duplicate", float),
-          "corrupt": ("corrupt", float), "freeze": ("freeze", None), "nan": ("nan", None), "silence": ("silence", None)}
+FAULTS = {
+    "drop": ("drop", float),
+    "delay": ("delay_s", lambda v: float(v) / 1e3),
+    "duplicate": ("duplicate", float),
+    "corrupt": ("corrupt", float),
+    "freeze": ("freeze", None),
+    "nan": ("nan", None),
+    "silence": ("silence", None),
+}
 
 
 def parse_fault(text: str) -> tuple[float, str, object]:
@@ -52,17 +59,19 @@ def parse_fault(text: str) -> tuple[float, str, object]:
     return t, attr, v
 
 
-class _OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str):
-        self.exit(2, f"{self.prog}: {message} (see {self.prog} --help)\n")
-
-
 def main(argv: list[str] | None = None) -> int:
-    ap = _OneLineParser(prog="unilegs-emulate", description=__doc__.split("\n\n")[0],
-                                 formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
+    ap = OneLineParser(
+        prog="unilegs-emulate",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 1)[1],
+    )
     ap.add_argument("robot", choices=["go2"], help="the robot to emulate")
-    ap.add_argument("--model", default="builtin",
-                    help="builtin, menagerie, or the path of an MJCF robot or scene file (joints mapped by name)")
+    ap.add_argument(
+        "--model",
+        default="builtin",
+        help="builtin, menagerie, or the path of an MJCF robot or scene file (joints mapped by name)",
+    )
     ap.add_argument("--port", type=int, default=DEFAULT_PORT, help="loopback port to listen on (default 7447)")
     ap.add_argument("--listen", action="append", help="explicit zenoh listen endpoint(s) instead of loopback")
     ap.add_argument("--key-prefix", default=None, help="serve keys under this prefix, like zenoh-bridge-dds --scope")
@@ -86,11 +95,23 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, DescriptionError) as e:
         print(f"unilegs-emulate: {e}", file=sys.stderr)
         return 2
-    opts = ZenohOptions(port=args.port, listen=tuple(args.listen) if args.listen else None, prefix=args.key_prefix,
-                        config_file=args.zenoh_config, serve=True)
+    opts = ZenohOptions(
+        port=args.port,
+        listen=tuple(args.listen) if args.listen else None,
+        prefix=args.key_prefix,
+        config_file=args.zenoh_config,
+        serve=True,
+    )
     try:  # a model file that is missing or does not fit the Go2: one line, before anything is served
-        emu = Go2Emulator(desc, args.model, opts, cmd_timeout_s=args.cmd_timeout_ms / 1e3, damp_kd=desc.damp_kd,
-                          remote=remote, faults=EmulatorFaults())
+        emu = Go2Emulator(
+            desc,
+            args.model,
+            opts,
+            cmd_timeout_s=args.cmd_timeout_ms / 1e3,
+            damp_kd=desc.damp_kd,
+            remote=remote,
+            faults=EmulatorFaults(),
+        )
     except (ValueError, DescriptionError) as e:
         print(f"unilegs-emulate: {e}", file=sys.stderr)
         return 2
@@ -101,8 +122,11 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ConnectionError) as e:  # a bad --zenoh-config, a port in use
         print(f"unilegs-emulate: {e}", file=sys.stderr)
         return 2
-    print(f"unilegs-emulate: Go2 ({args.model}) publishing {opts.lowstate_key}, listening for {opts.lowcmd_key} on "
-          f"{opts.describe()}", flush=True)
+    print(
+        f"unilegs-emulate: Go2 ({args.model}) publishing {opts.lowstate_key}, listening for {opts.lowcmd_key} on "
+        f"{opts.describe()}",
+        flush=True,
+    )
     next_report = 0.0
     try:
         while not stop["now"]:
@@ -131,9 +155,15 @@ def report(emu: Go2Emulator, t: float, final: bool = False) -> str:
     """One JSON status line (see ``--report-every``)."""
     remote = emu.remote.at(t)
     faults = {k: v for k, v in dataclasses.asdict(emu.faults).items() if v}
-    line = {"t": round(t, 3), "base_height": round(emu.base_height, 4), **emu.trunk_motion(),
-            "kp_max": emu.stats["last_kp_max"], "keys": [k for k, down in remote.buttons.items() if down],
-            "faults": faults, "stats": {**emu.stats, "lowcmd_sources": dict(emu.stats["lowcmd_sources"])}}
+    line = {
+        "t": round(t, 3),
+        "base_height": round(emu.base_height, 4),
+        **emu.trunk_motion(),
+        "kp_max": emu.stats["last_kp_max"],
+        "keys": [k for k, down in remote.buttons.items() if down],
+        "faults": faults,
+        "stats": {**emu.stats, "lowcmd_sources": dict(emu.stats["lowcmd_sources"])},
+    }
     if final:
         line["final"] = True
     return json.dumps(line)

@@ -21,12 +21,22 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from unilegs.hal.base import JointCommand
-from unilegs.hal.go2.messages import GO2_LEGS, GO2_MOTOR_NAMES, LOWLEVEL, MODE_SERVO, FrameError, LowCmd, LowState, Remote
+from unilegs.hal.go2.messages import (
+    GO2_LEGS,
+    GO2_MOTOR_NAMES,
+    LOWLEVEL,
+    MODE_SERVO,
+    FrameError,
+    LowCmd,
+    LowState,
+    Remote,
+)
 from unilegs.hal.go2.transport import ZenohOptions, open_session
 from unilegs.hal.sim import SimRobot
 from unilegs.robot import RobotDescription, load_robot
@@ -39,13 +49,13 @@ STATE_HZ = 500.0
 class EmulatorFaults:
     """Link and sensor faults, applied to the LowState stream (what the controller sees)."""
 
-    drop: float = 0.0            # probability of dropping a LowState frame
-    delay_s: float = 0.0         # every LowState frame is sent this late
-    duplicate: float = 0.0       # probability of sending a frame twice
-    corrupt: float = 0.0         # probability of flipping a byte (the CRC then fails)
-    freeze: bool = False         # keep sending the same frame (same tick, same values)
-    nan: bool = False            # NaN joint positions (with a valid CRC: the sensor itself is broken)
-    silence: bool = False        # stop sending LowState altogether
+    drop: float = 0.0  # probability of dropping a LowState frame
+    delay_s: float = 0.0  # every LowState frame is sent this late
+    duplicate: float = 0.0  # probability of sending a frame twice
+    corrupt: float = 0.0  # probability of flipping a byte (the CRC then fails)
+    freeze: bool = False  # keep sending the same frame (same tick, same values)
+    nan: bool = False  # NaN joint positions (with a valid CRC: the sensor itself is broken)
+    silence: bool = False  # stop sending LowState altogether
 
 
 @dataclass
@@ -81,9 +91,17 @@ class RemoteScript:
 class Go2Emulator:
     """MuJoCo Go2 behind zenoh keys ``rt/lowstate`` / ``rt/lowcmd`` (with the bridge's optional scope prefix)."""
 
-    def __init__(self, desc: RobotDescription | None = None, model: str = "builtin",
-                 options: ZenohOptions | None = None, cmd_timeout_s: float = 0.2, damp_kd: float = 3.0,
-                 remote: RemoteScript | None = None, faults: EmulatorFaults | None = None, seed: int = 0) -> None:
+    def __init__(
+        self,
+        desc: RobotDescription | None = None,
+        model: str = "builtin",
+        options: ZenohOptions | None = None,
+        cmd_timeout_s: float = 0.2,
+        damp_kd: float = 3.0,
+        remote: RemoteScript | None = None,
+        faults: EmulatorFaults | None = None,
+        seed: int = 0,
+    ) -> None:
         self.desc = desc or load_robot("go2")
         missing = [n for n in GO2_MOTOR_NAMES if n not in self.desc.joint_names]
         if missing:
@@ -100,9 +118,20 @@ class Go2Emulator:
         # first_damp_t: seconds after start() of the first kp == 0 frame that followed a kp > 0 frame (the controller
         # went from holding a pose to damping); lowcmd_kp_after_damp: kp > 0 frames received after it (must stay 0);
         # lowcmd_sources: LowCmd samples (valid or not) per sender (first 8 hex digits of its tag, or "untagged").
-        self.stats = {"lowcmd_ok": 0, "lowcmd_rejected": 0, "lowcmd_bad_level": 0, "lowstate_sent": 0,
-                      "timeouts": 0, "last_reject": "", "lowcmd_kp": 0, "lowcmd_damping": 0,
-                      "lowcmd_kp_after_damp": 0, "first_damp_t": None, "last_kp_max": None, "lowcmd_sources": {}}
+        self.stats: dict[str, Any] = {
+            "lowcmd_ok": 0,
+            "lowcmd_rejected": 0,
+            "lowcmd_bad_level": 0,
+            "lowstate_sent": 0,
+            "timeouts": 0,
+            "last_reject": "",
+            "lowcmd_kp": 0,
+            "lowcmd_damping": 0,
+            "lowcmd_kp_after_damp": 0,
+            "first_damp_t": None,
+            "last_kp_max": None,
+            "lowcmd_sources": {},
+        }
         self._lock = threading.Lock()
         self._cmd: JointCommand = JointCommand.damping(12, damp_kd)
         self._servo = np.zeros(12, dtype=bool)
@@ -118,9 +147,9 @@ class Go2Emulator:
 
     # ---- zenoh side -------------------------------------------------------------------------------------------------
     def start(self) -> None:
-        self._session = open_session(self.opts)
-        self._pub = self._session.declare_publisher(self.opts.lowstate_key)
-        self._sub = self._session.declare_subscriber(self.opts.lowcmd_key, self._on_lowcmd)
+        self._session = session = open_session(self.opts)
+        self._pub = session.declare_publisher(self.opts.lowstate_key)
+        self._sub = session.declare_subscriber(self.opts.lowcmd_key, self._on_lowcmd)
         self.t0 = time.monotonic()
         self._thread = threading.Thread(target=self._run, name="unilegs-go2-emulator", daemon=True)
         self._thread.start()
@@ -226,9 +255,11 @@ class Go2Emulator:
         msg.gyroscope[:] = s.gyro
         msg.accelerometer[:] = s.accel
         w, x, y, z = s.quat
-        msg.rpy[:] = (np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
-                      np.arcsin(np.clip(2 * (w * y - z * x), -1, 1)),
-                      np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+        msg.rpy[:] = (
+            np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y)),
+            np.arcsin(np.clip(2 * (w * y - z * x), -1, 1)),
+            np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)),
+        )
         if s.foot_contact is not None:
             forces = d.sensordata[self.robot.binding.touch]
             by_leg = dict(zip((leg.name for leg in self.desc.legs), forces, strict=True))
@@ -286,9 +317,12 @@ class Go2Emulator:
         rot = np.empty(9)
         mujoco.mju_quat2Mat(rot, qpos[3:7])
         wz = float((rot.reshape(3, 3) @ qvel[3:6])[2])
-        return {"pos": [round(float(v), 4) for v in qpos[:3]], "yaw": round(yaw, 4),
-                "v_heading": [round(float(c * vx + s_ * vy), 4), round(float(-s_ * vx + c * vy), 4)],
-                "yaw_rate": round(wz, 4)}
+        return {
+            "pos": [round(float(v), 4) for v in qpos[:3]],
+            "yaw": round(yaw, 4),
+            "v_heading": [round(float(c * vx + s_ * vy), 4), round(float(-s_ * vx + c * vy), 4)],
+            "yaw_rate": round(wz, 4),
+        }
 
     def current_command(self) -> tuple[JointCommand, bool]:
         """The command being applied now and whether it is the timeout damping."""
@@ -296,4 +330,3 @@ class Go2Emulator:
         with self._lock:
             stale = self._last_cmd_t is None or now - self._last_cmd_t > self.cmd_timeout_s
             return self._cmd, stale
-

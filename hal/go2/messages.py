@@ -33,8 +33,9 @@ subclass naming what was wrong; it never returns a half-valid message.
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -104,9 +105,11 @@ LOWSTATE_C = np.dtype(
 )  # fmt: skip
 assert LOWCMD_C.itemsize == LOWCMD_SIZE and LOWSTATE_C.itemsize == LOWSTATE_SIZE
 # C offsets read without the structured view (it costs microseconds to build, per received frame)
-_TICK_OFFSET = LOWSTATE_C.fields["tick"][1]  # 1100
-_FOOT_FORCE_OFFSET = LOWSTATE_C.fields["foot_force"][1]  # 1084
-assert LOWCMD_C.fields["crc"][1] == LOWCMD_SIZE - 4 and LOWSTATE_C.fields["crc"][1] == LOWSTATE_SIZE - 4
+_LOWSTATE_FIELDS: Mapping[str, Any] = LOWSTATE_C.fields or {}  # a structured dtype's fields: never None
+_LOWCMD_FIELDS: Mapping[str, Any] = LOWCMD_C.fields or {}
+_TICK_OFFSET = _LOWSTATE_FIELDS["tick"][1]  # 1100
+_FOOT_FORCE_OFFSET = _LOWSTATE_FIELDS["foot_force"][1]  # 1084
+assert _LOWCMD_FIELDS["crc"][1] == LOWCMD_SIZE - 4 and _LOWSTATE_FIELDS["crc"][1] == LOWSTATE_SIZE - 4
 
 # ---- CDR <-> C (body offsets: LowCmd motor_cmd[0].mode at 22, LowState motor_state[0].mode at 77) ---------------
 

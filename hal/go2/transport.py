@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import zenoh
 
@@ -84,11 +84,13 @@ class ZenohOptions:
     def describe(self) -> str:
         """Where this session will go, for error messages."""
         conf = build_config(self)
-        return (f"mode {self.effective_mode}, connect {_get(conf, 'connect/endpoints')}, "
-                f"listen {_get(conf, 'listen/endpoints')}")
+        return (
+            f"mode {self.effective_mode}, connect {_get(conf, 'connect/endpoints')}, "
+            f"listen {_get(conf, 'listen/endpoints')}"
+        )
 
 
-def _get(conf: zenoh.Config, key: str) -> object:
+def _get(conf: zenoh.Config, key: str) -> Any:  # JSON: whatever the key holds
     return json.loads(conf.get_json(key))
 
 
@@ -166,12 +168,16 @@ def link_warning(opts: ZenohOptions) -> str | None:
     if not remote:
         return None
     tls = _get(conf, "transport/link/tls") or {}
-    mtls = bool(tls.get("enable_mtls")) and bool(tls.get("connect_certificate") or tls.get("connect_certificate_base64"))
+    mtls = bool(tls.get("enable_mtls")) and bool(
+        tls.get("connect_certificate") or tls.get("connect_certificate_base64")
+    )
     if mtls and all(e.startswith(("tls/", "quic/")) for e in remote):
         return None
-    return (f"the zenoh link {', '.join(remote)} is neither loopback nor mutual TLS: anyone who can reach it can "
-            "publish rt/lowcmd to the robot (we detect a second commander only when its samples reach us). Use mutual "
-            "TLS with access control on the robot (hal/README.md, 'Secure defaults')")
+    return (
+        f"the zenoh link {', '.join(remote)} is neither loopback nor mutual TLS: anyone who can reach it can "
+        "publish rt/lowcmd to the robot (we detect a second commander only when its samples reach us). Use mutual "
+        "TLS with access control on the robot (hal/README.md, 'Secure defaults')"
+    )
 
 
 def _host(endpoint: str) -> str:

@@ -9,8 +9,16 @@ import numpy as np
 import pytest
 
 from unilegs.contract import (
-    ActionMapping, ContractError, ObservationHistory, ObservationLayout, check_policy_metadata, contract_metadata,
-    initial_action, observation_frame, parse_metadata, projected_gravity,
+    ActionMapping,
+    ContractError,
+    ObservationHistory,
+    ObservationLayout,
+    check_policy_metadata,
+    contract_metadata,
+    initial_action,
+    observation_frame,
+    parse_metadata,
+    projected_gravity,
 )
 from unilegs.robot import load_robot
 
@@ -51,8 +59,15 @@ class TestFrame:
     def test_terms_scales_and_order(self, go2):
         n = go2.num_joints
         q = go2.default_pose + 0.1
-        frame = observation_frame(np.array([1.0, 2.0, 3.0]), np.array([1.0, 0, 0, 0]), np.array([0.5, -0.2, 1.0]),
-                                  q, np.full(n, 2.0), np.full(n, -0.5), go2.default_pose)
+        frame = observation_frame(
+            np.array([1.0, 2.0, 3.0]),
+            np.array([1.0, 0, 0, 0]),
+            np.array([0.5, -0.2, 1.0]),
+            q,
+            np.full(n, 2.0),
+            np.full(n, -0.5),
+            go2.default_pose,
+        )
         s = ObservationLayout(n).slices()
         np.testing.assert_allclose(frame[s["base_ang_vel"]], [0.25, 0.5, 0.75])
         np.testing.assert_allclose(frame[s["projected_gravity"]], [0, 0, -1], atol=1e-12)
@@ -63,8 +78,15 @@ class TestFrame:
 
     def test_clipping(self, go2):
         n = go2.num_joints
-        frame = observation_frame(np.zeros(3), np.array([1.0, 0, 0, 0]), np.zeros(3), go2.default_pose,
-                                  np.full(n, 1e6), np.zeros(n), go2.default_pose)
+        frame = observation_frame(
+            np.zeros(3),
+            np.array([1.0, 0, 0, 0]),
+            np.zeros(3),
+            go2.default_pose,
+            np.full(n, 1e6),
+            np.zeros(n),
+            go2.default_pose,
+        )
         assert frame.max() == 100.0
 
     def test_projected_gravity_matches_mujoco_rotation(self):

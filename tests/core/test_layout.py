@@ -13,33 +13,53 @@ import numpy as np
 import pytest
 
 from unilegs.contract import (
-    OBS_CLIP, TERM_SCALES, ActionMapping, ObservationHistory, ObservationLayout, observation_frame,
+    OBS_CLIP,
+    TERM_SCALES,
+    ActionMapping,
+    ObservationHistory,
+    ObservationLayout,
+    observation_frame,
 )
 from unilegs.layout import (
-    LayoutActionMapping, LayoutError, LayoutFile, LayoutObservation, PolicyLayout, available_layouts, load_layout,
+    LayoutActionMapping,
+    LayoutError,
+    LayoutFile,
+    LayoutObservation,
+    PolicyLayout,
+    available_layouts,
+    load_layout,
     native_layout,
 )
 from unilegs.robot import available_robots, load_robot
 
 GO2 = load_robot("go2")  # description order: FR, FL, RR, RL x hip, thigh, calf
 # policy joint i is robot joint IDX[i], written out by hand from the joint names
-LEG_MAJOR_FL_FR_RL_RR = [3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8]   # legged_gym, mjlab: FL, FR, RL, RR x hip, thigh, calf
-BY_TYPE_FL_FR_RL_RR = [3, 0, 9, 6, 4, 1, 10, 7, 5, 2, 11, 8]     # Isaac Lab: hips, thighs, calves; each FL, FR, RL, RR
+LEG_MAJOR_FL_FR_RL_RR = [3, 4, 5, 0, 1, 2, 9, 10, 11, 6, 7, 8]  # legged_gym, mjlab: FL, FR, RL, RR x hip, thigh, calf
+BY_TYPE_FL_FR_RL_RR = [3, 0, 9, 6, 4, 1, 10, 7, 5, 2, 11, 8]  # Isaac Lab: hips, thighs, calves; each FL, FR, RL, RR
 
 
 def gravity_by_matrix(quat):
     """R(q)^T (0, 0, -1) with R written out from the unit quaternion (w, x, y, z)."""
     w, x, y, z = quat
-    r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                  [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                  [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    r = np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
     return r.T @ np.array([0.0, 0.0, -1.0])
 
 
 def a_state(rng, n=12):
     quat = np.array([0.95, 0.1, -0.2, 0.15]) + rng.normal(0, 0.05, 4)
-    return SimpleNamespace(gyro=rng.normal(0, 1, 3), quat=quat / np.linalg.norm(quat), q=rng.normal(0, 0.5, n),
-                           dq=rng.normal(0, 3, n), base_lin_vel=rng.normal(0, 0.5, 3))
+    return SimpleNamespace(
+        gyro=rng.normal(0, 1, 3),
+        quat=quat / np.linalg.norm(quat),
+        q=rng.normal(0, 0.5, n),
+        dq=rng.normal(0, 3, n),
+        base_lin_vel=rng.normal(0, 0.5, 3),
+    )
 
 
 def assemble(layout, states, commands, actions):
@@ -54,8 +74,11 @@ def assemble(layout, states, commands, actions):
 
 def inputs(seed, steps=1):
     rng = np.random.default_rng(seed)
-    return ([a_state(rng) for _ in range(steps)], [rng.uniform(-1, 1, 3) for _ in range(steps)],
-            [rng.uniform(-2, 2, 12) for _ in range(steps)])
+    return (
+        [a_state(rng) for _ in range(steps)],
+        [rng.uniform(-1, 1, 3) for _ in range(steps)],
+        [rng.uniform(-2, 2, 12) for _ in range(steps)],
+    )
 
 
 def test_every_shipped_layout_resolves_for_go2_and_round_trips_through_metadata():
@@ -74,8 +97,17 @@ def test_legged_gym_go2():
     s, c, a = states[0], cmds[0], acts[0]
     i = LEG_MAJOR_FL_FR_RL_RR
     default = np.array([0.1, 0.8, -1.5, -0.1, 0.8, -1.5, 0.1, 1.0, -1.5, -0.1, 1.0, -1.5])  # go2.yaml default_angles
-    want = np.concatenate([s.base_lin_vel * 2.0, s.gyro * 0.25, gravity_by_matrix(s.quat), c * [2.0, 2.0, 0.25],
-                           (s.q[i] - default) * 1.0, s.dq[i] * 0.05, a])
+    want = np.concatenate(
+        [
+            s.base_lin_vel * 2.0,
+            s.gyro * 0.25,
+            gravity_by_matrix(s.quat),
+            c * [2.0, 2.0, 0.25],
+            (s.q[i] - default) * 1.0,
+            s.dq[i] * 0.05,
+            a,
+        ]
+    )
     want = np.clip(want, -100.0, 100.0)
     np.testing.assert_allclose(assemble(layout, states, cmds, acts), want.astype(np.float32), rtol=0, atol=1e-6)
     assert layout.size == 48 and layout.needs == {"base_lin_vel"}
@@ -97,8 +129,8 @@ def test_isaaclab_velocity_go2_groups_joints_by_type():
     want = np.concatenate([s.base_lin_vel, s.gyro, gravity_by_matrix(s.quat), c, s.q[i] - default, s.dq[i], a])
     np.testing.assert_allclose(assemble(layout, states, cmds, acts), want.astype(np.float32), rtol=0, atol=1e-6)
     targets = LayoutActionMapping(layout).to_targets(np.array(a))
-    assert targets[0] == pytest.approx(-0.1 + 0.25 * a[1])   # FR_hip is the policy's 2nd joint
-    assert targets[2] == pytest.approx(-1.5 + 0.25 * a[9])   # FR_calf is its 10th
+    assert targets[0] == pytest.approx(-0.1 + 0.25 * a[1])  # FR_hip is the policy's 2nd joint
+    assert targets[2] == pytest.approx(-1.5 + 0.25 * a[9])  # FR_calf is its 10th
     np.testing.assert_allclose(layout.kp, 25.0)
 
 
@@ -122,8 +154,12 @@ def test_unilegs_layout_five_frames_oldest_first():
     states, cmds, acts = inputs(4, steps=7)
     acts = [np.clip(a, -1, 1) for a in acts]
     scale = np.concatenate([[0.25] * 3, [1.0] * 3, [2.0, 2.0, 0.25], [1.0] * 12, [0.05] * 12, [1.0] * 12])
-    frames = [np.clip(np.concatenate([s.gyro, gravity_by_matrix(s.quat), c, s.q - GO2.default_pose, s.dq, a]) * scale,
-                      -100, 100) for s, c, a in zip(states, cmds, acts, strict=True)]
+    frames = [
+        np.clip(
+            np.concatenate([s.gyro, gravity_by_matrix(s.quat), c, s.q - GO2.default_pose, s.dq, a]) * scale, -100, 100
+        )
+        for s, c, a in zip(states, cmds, acts, strict=True)
+    ]
     want = np.concatenate(frames[-5:])  # the last five, oldest first
     np.testing.assert_allclose(assemble(layout, states, cmds, acts), want.astype(np.float32), rtol=0, atol=1e-6)
 
@@ -157,11 +193,16 @@ def test_our_layout_is_exactly_the_contract(robot):
 
 
 def tiny_layout(**over):
-    raw = {"name": "tiny", "control_hz": 50.0, "gait_period": 0.5,
-           "history": {"length": 3, "stacking": "per_term", "order": "newest_first"},
-           "terms": [{"name": "base_ang_vel", "scale": 0.5, "clip": [-1.0, 1.0]}, {"name": "gait_phase"}],
-           "joints": {"names": "robot", "default_pose": "robot"},
-           "action": {"mapping": "default_scale", "scale": 0.5}, "gains": {"kp": 10.0, "kd": 0.2}}
+    raw = {
+        "name": "tiny",
+        "control_hz": 50.0,
+        "gait_period": 0.5,
+        "history": {"length": 3, "stacking": "per_term", "order": "newest_first"},
+        "terms": [{"name": "base_ang_vel", "scale": 0.5, "clip": [-1.0, 1.0]}, {"name": "gait_phase"}],
+        "joints": {"names": "robot", "default_pose": "robot"},
+        "action": {"mapping": "default_scale", "scale": 0.5},
+        "gains": {"kp": 10.0, "kd": 0.2},
+    }
     raw.update(over)
     return LayoutFile(raw).resolve(GO2)
 
@@ -187,18 +228,21 @@ def test_history_after_reset_repeats_the_first_frame():
     np.testing.assert_allclose(got, np.tile(frame, 3).astype(np.float32), rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("change, message", [
-    ({"joints": {"names": ["FL_hip"] + list(GO2.joint_names[1:]), "default_pose": 0.0}}, "not in robot go2"),
-    ({"joints": {"names": list(GO2.joint_names[:11]), "default_pose": 0.0}}, "not driven by the policy"),
-    ({"terms": [{"name": "height_scan"}]}, "not a known term"),
-    ({"terms": [{"name": "command", "scale": [1.0, 2.0]}]}, "terms[0].scale"),
-    ({"history": {"length": 2, "order": "sideways"}}, "order 'sideways'"),
-    ({"joints": {"names": list(GO2.joint_names[::-1]), "default_pose": "robot"}}, "needs joints.names"),
-    ({"gait_period": None}, "gait_period"),
-    ({"terms": [{"name": "command", "clp": [-1.0, 1.0]}]}, "unknown key(s) ['clp'] in terms[0]"),
-    ({"history": 3}, "history must be a table"),
-    ({"terms": [{"name": "command", "clip": 5.0}]}, "malformed layout"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"joints": {"names": ["FL_hip"] + list(GO2.joint_names[1:]), "default_pose": 0.0}}, "not in robot go2"),
+        ({"joints": {"names": list(GO2.joint_names[:11]), "default_pose": 0.0}}, "not driven by the policy"),
+        ({"terms": [{"name": "height_scan"}]}, "not a known term"),
+        ({"terms": [{"name": "command", "scale": [1.0, 2.0]}]}, "terms[0].scale"),
+        ({"history": {"length": 2, "order": "sideways"}}, "order 'sideways'"),
+        ({"joints": {"names": list(GO2.joint_names[::-1]), "default_pose": "robot"}}, "needs joints.names"),
+        ({"gait_period": None}, "gait_period"),
+        ({"terms": [{"name": "command", "clp": [-1.0, 1.0]}]}, "unknown key(s) ['clp'] in terms[0]"),
+        ({"history": 3}, "history must be a table"),
+        ({"terms": [{"name": "command", "clip": 5.0}]}, "malformed layout"),
+    ],
+)
 def test_bad_layouts_are_refused_naming_the_field(change, message):
     with pytest.raises(LayoutError) as err:
         tiny_layout(**change)

@@ -100,9 +100,9 @@ def test_check_flags_an_action_range_outside_the_default_and_a_robot_that_cannot
 
 
 def test_joint_name_patterns():
-    assert name_pattern([["FR_hip_joint", "FR_thigh_joint", "FR_calf_joint"],
-                         ["FL_hip_joint", "FL_thigh_joint", "FL_calf_joint"]], "x") == (
-        "{leg}_{joint}_joint", ["FR", "FL"], ["hip", "thigh", "calf"])
+    assert name_pattern(
+        [["FR_hip_joint", "FR_thigh_joint", "FR_calf_joint"], ["FL_hip_joint", "FL_thigh_joint", "FL_calf_joint"]], "x"
+    ) == ("{leg}_{joint}_joint", ["FR", "FL"], ["hip", "thigh", "calf"])
     assert name_pattern([["LF_HAA", "LF_HFE", "LF_KFE"], ["RF_HAA", "RF_HFE", "RF_KFE"]], "x")[0] == "{leg}_{joint}"
     from unilegs.robot import DescriptionError
 
@@ -116,11 +116,24 @@ def _bad(tmp_path: Path) -> dict[str, list[str]]:
         "missing": [str(tmp_path / "nope.xml")],
         "not mjcf": [str(_write(tmp_path / "junk.xml", "hello"))],
         "not a model file": [str(_write(tmp_path / "robot.stl", "solid"))],
-        "no free joint": [str(_write(tmp_path / "nofree.xml", xml.replace('<freejoint name="root"/>', "")
-                                     .replace('qpos="0 0 0.30 1 0 0 0 ', 'qpos="')))],
-        "two-joint leg": [str(_write(tmp_path / "short.xml", xml.replace('<joint name="lf_knee" class="knee"/>', "")
-                                     .replace('<motor name="lf_knee_motor" joint="lf_knee" ctrlrange="-35 35"/>', "")
-                                     .replace(" 0.1 0.8 -1.5 -0.1", " 0.1 0.8 -0.1", 1)))],
+        "no free joint": [
+            str(
+                _write(
+                    tmp_path / "nofree.xml",
+                    xml.replace('<freejoint name="root"/>', "").replace('qpos="0 0 0.30 1 0 0 0 ', 'qpos="'),
+                )
+            )
+        ],
+        "two-joint leg": [
+            str(
+                _write(
+                    tmp_path / "short.xml",
+                    xml.replace('<joint name="lf_knee" class="knee"/>', "")
+                    .replace('<motor name="lf_knee_motor" joint="lf_knee" ctrlrange="-35 35"/>', "")
+                    .replace(" 0.1 0.8 -1.5 -0.1", " 0.1 0.8 -0.1", 1),
+                )
+            )
+        ],
         "no keyframe": [str(_write(tmp_path / "nokey.xml", xml.split("<keyframe>")[0] + "</mujoco>\n"))],
         "bad pose": [str(MINI), "--pose", "0.1,x,-1.5"],
         "pose count": [str(MINI), "--pose", "0.1,0.8"],
@@ -138,9 +151,24 @@ def _write(path: Path, text: str) -> Path:
     return path
 
 
-@pytest.mark.parametrize("case", ["missing", "not mjcf", "not a model file", "no free joint", "two-joint leg",
-                                  "no keyframe", "bad pose", "pose count", "pose outside range", "output exists",
-                                  "output folder", "output not toml", "nan gain"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "missing",
+        "not mjcf",
+        "not a model file",
+        "no free joint",
+        "two-joint leg",
+        "no keyframe",
+        "bad pose",
+        "pose count",
+        "pose outside range",
+        "output exists",
+        "output folder",
+        "output not toml",
+        "nan gain",
+    ],
+)
 def test_import_bad_input_is_one_line_exit_2_and_writes_nothing(case, tmp_path, capsys, monkeypatch):
     argv = _bad(tmp_path)[case]
     before = sorted(p.name for p in tmp_path.rglob("*"))
@@ -154,8 +182,9 @@ def test_import_bad_input_is_one_line_exit_2_and_writes_nothing(case, tmp_path, 
     assert sorted(p.name for p in tmp_path.rglob("*")) == before
 
 
-@pytest.mark.parametrize("argv", [["check", "nosuchbot"], ["check", "/no/such.toml"], ["check", "go2", "--model",
-                                                                                          "/no/such.xml"], ["frob"]])
+@pytest.mark.parametrize(
+    "argv", [["check", "nosuchbot"], ["check", "/no/such.toml"], ["check", "go2", "--model", "/no/such.xml"], ["frob"]]
+)
 def test_check_bad_input_is_one_line_exit_2(argv, capsys):
     with pytest.raises(SystemExit) if argv == ["frob"] else _nothing() as e:
         rc = main(argv)
@@ -178,8 +207,19 @@ def test_the_urdf_twin_imports_to_the_same_robot(tmp_path, capsys):
     the stand differs by the MJCF's armature (URDF has none), within 5 mm."""
     mjcf = load_robot(_import(tmp_path, MINI))
     urdf_out = tmp_path / "urdf.toml"
-    assert main(["import", str(MINI.with_suffix(".urdf")), "-o", str(urdf_out), "--pose",
-                 "0.1,0.8,-1.5,-0.1,0.8,-1.5,0.1,1.0,-1.5,-0.1,1.0,-1.5"]) == 0  # the MJCF keyframe
+    assert (
+        main(
+            [
+                "import",
+                str(MINI.with_suffix(".urdf")),
+                "-o",
+                str(urdf_out),
+                "--pose",
+                "0.1,0.8,-1.5,-0.1,0.8,-1.5,0.1,1.0,-1.5,-0.1,1.0,-1.5",
+            ]
+        )
+        == 0
+    )  # the MJCF keyframe
     assert "free joint was added" in capsys.readouterr().err
     urdf = load_robot(urdf_out)
     assert urdf.joint_names == mjcf.joint_names
@@ -190,7 +230,14 @@ def test_the_urdf_twin_imports_to_the_same_robot(tmp_path, capsys):
             assert getattr(a, f) == pytest.approx(getattr(b, f), abs=1e-9), f
     for a, b in zip(urdf.joints, mjcf.joints, strict=True):
         assert (a.axis, a.lower, a.upper, a.torque_limit, a.default, a.damping, a.frictionloss) == (
-            b.axis, b.lower, b.upper, b.torque_limit, b.default, b.damping, b.frictionloss)
+            b.axis,
+            b.lower,
+            b.upper,
+            b.torque_limit,
+            b.default,
+            b.damping,
+            b.frictionloss,
+        )
         assert a.armature == 0.0 and b.armature == pytest.approx(0.01)
     assert urdf.total_mass == pytest.approx(mjcf.total_mass, abs=1e-9)
     np.testing.assert_allclose(urdf.trunk_inertia, mjcf.trunk_inertia, atol=1e-9)

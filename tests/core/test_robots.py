@@ -18,7 +18,7 @@ LEGS = {"a1": 4, "aliengo": 4, "anymal": 4, "go2": 4, "hexapod": 6, "octopod": 8
 
 STAND_SECONDS = 5.0
 HEIGHT_TOLERANCE = 0.15  # relative to stand.base_height
-UPRIGHT_GZ = -0.95       # projected gravity z in the trunk frame; -1 is perfectly upright
+UPRIGHT_GZ = -0.95  # projected gravity z in the trunk frame; -1 is perfectly upright
 
 
 def _raw(name: str) -> dict:
@@ -26,8 +26,7 @@ def _raw(name: str) -> dict:
     return tomllib.loads(path.read_text())
 
 
-def simulate_stand(name: str, kp: float | None = None, kd: float | None = None,
-                   seconds: float = STAND_SECONDS) -> dict:
+def simulate_stand(name: str, kp: float | None = None, kd: float | None = None, seconds: float = STAND_SECONDS) -> dict:
     """Explicit PD towards the default pose at every physics step, from ``home_qpos``; the final state."""
     desc = load_robot(name)
     kp = desc.stand_kp if kp is None else kp
@@ -45,9 +44,12 @@ def simulate_stand(name: str, kp: float | None = None, kd: float | None = None,
         mujoco.mj_step(model, data)
     rot = data.xmat[model.body("base").id].reshape(3, 3)
     gravity_z = float((rot.T @ np.array([0.0, 0.0, -1.0]))[2])
-    return {"height": float(data.qpos[2]), "gravity_z": gravity_z,
-            "finite": bool(np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))),
-            "base_height": desc.base_height}
+    return {
+        "height": float(data.qpos[2]),
+        "gravity_z": gravity_z,
+        "finite": bool(np.all(np.isfinite(data.qpos)) and np.all(np.isfinite(data.qvel))),
+        "base_height": desc.base_height,
+    }
 
 
 def stand_failures(result: dict) -> list[str]:
@@ -56,8 +58,9 @@ def stand_failures(result: dict) -> list[str]:
     if not result["finite"]:
         return ["state is not finite"]
     if abs(result["height"] - result["base_height"]) > HEIGHT_TOLERANCE * result["base_height"]:
-        problems.append(f"height {result['height']:.3f} m is not within 15 % of base_height "
-                        f"{result['base_height']:.3f} m")
+        problems.append(
+            f"height {result['height']:.3f} m is not within 15 % of base_height {result['base_height']:.3f} m"
+        )
     if not result["gravity_z"] < UPRIGHT_GZ:
         problems.append(f"projected gravity z {result['gravity_z']:.3f} >= {UPRIGHT_GZ} (fallen)")
     return problems
@@ -147,14 +150,17 @@ def test_unmodified_copy_parses():
     assert parse_robot(_raw("a1")).num_joints == 12
 
 
-@pytest.mark.parametrize("path, field", [
-    (("trunk", "mass"), "trunk.mass"),
-    (("stand", "base_height"), "stand.base_height"),
-    (("joint_types", "calf", "torque_limit"), "joint_types.calf.torque_limit"),
-    (("legs", 1, "default_pose"), "legs[1].default_pose"),
-    (("legs", 3, "origin"), "legs[3].origin"),
-    (("name",), "name"),
-])
+@pytest.mark.parametrize(
+    "path, field",
+    [
+        (("trunk", "mass"), "trunk.mass"),
+        (("stand", "base_height"), "stand.base_height"),
+        (("joint_types", "calf", "torque_limit"), "joint_types.calf.torque_limit"),
+        (("legs", 1, "default_pose"), "legs[1].default_pose"),
+        (("legs", 3, "origin"), "legs[3].origin"),
+        (("name",), "name"),
+    ],
+)
 def test_missing_field_is_named(path, field):
     raw = copy.deepcopy(_raw("a1"))
     node = raw
@@ -165,15 +171,18 @@ def test_missing_field_is_named(path, field):
     assert field in msg and "missing" in msg
 
 
-@pytest.mark.parametrize("path, value, field", [
-    (("trunk", "mass"), "six", "trunk.mass"),
-    (("trunk", "size"), [0.3, 0.1], "trunk.size"),
-    (("leg", "thigh_length"), True, "leg.thigh_length"),
-    (("joint_types", "hip", "range"), "wide", "joint_types.hip.range"),
-    (("legs", 2, "default_pose"), [0.1, "0.8", -1.5], "legs[2].default_pose"),
-    (("legs", 0, "name"), 7, "legs[0].name"),
-    (("control", "kp"), "twenty", "control.kp"),
-])
+@pytest.mark.parametrize(
+    "path, value, field",
+    [
+        (("trunk", "mass"), "six", "trunk.mass"),
+        (("trunk", "size"), [0.3, 0.1], "trunk.size"),
+        (("leg", "thigh_length"), True, "leg.thigh_length"),
+        (("joint_types", "hip", "range"), "wide", "joint_types.hip.range"),
+        (("legs", 2, "default_pose"), [0.1, "0.8", -1.5], "legs[2].default_pose"),
+        (("legs", 0, "name"), 7, "legs[0].name"),
+        (("control", "kp"), "twenty", "control.kp"),
+    ],
+)
 def test_wrong_typed_field_is_named(path, value, field):
     raw = copy.deepcopy(_raw("a1"))
     node = raw
@@ -193,7 +202,7 @@ def test_default_pose_outside_range_is_named():
 def test_default_pose_outside_per_leg_range_is_named():
     raw = copy.deepcopy(_raw("anymal"))
     raw["legs"][3]["default_pose"] = [0.0, -0.4, -1.1243]  # RH knee bent the front-leg way ...
-    raw["legs"][3]["ranges"] = {"KFE": [0.0, 9.7443]}      # ... is outside a hind-only knee range
+    raw["legs"][3]["ranges"] = {"KFE": [0.0, 9.7443]}  # ... is outside a hind-only knee range
     assert "legs[3].default_pose" in _error(raw)
 
 

@@ -10,15 +10,22 @@ import torch
 
 from unilegs.robot import load_robot
 from unilegs.training.students import (
-    BASE_SCALE_COLUMNS, JOINT_DESC_SIZE, JOINT_OFFSET_COLUMNS, JOINT_SCALE_COLUMNS, augment_descriptors,
-    base_descriptor, joint_descriptor,
+    BASE_SCALE_COLUMNS,
+    JOINT_DESC_SIZE,
+    JOINT_OFFSET_COLUMNS,
+    JOINT_SCALE_COLUMNS,
+    augment_descriptors,
+    base_descriptor,
+    joint_descriptor,
 )
 
 
 def _with_joint_types(desc, **changes):
     """The description with every joint's fields changed (e.g. torque_limit=...)."""
-    legs = [dataclasses.replace(leg, joints=tuple(dataclasses.replace(j, **changes) for j in leg.joints))
-            for leg in desc.legs]
+    legs = [
+        dataclasses.replace(leg, joints=tuple(dataclasses.replace(j, **changes) for j in leg.joints))
+        for leg in desc.legs
+    ]
     return dataclasses.replace(desc, legs=tuple(legs))
 
 

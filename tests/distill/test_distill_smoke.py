@@ -22,7 +22,7 @@ def hold_teacher(desc):
     a0 = initial_action(desc).astype(np.float32)
 
     def act(obs):
-        return np.clip(a0 + 0.1 * np.tanh(obs[:, -desc.num_joints:] - a0), -1, 1)
+        return np.clip(a0 + 0.1 * np.tanh(obs[:, -desc.num_joints :] - a0), -1, 1)
 
     return act
 
@@ -34,8 +34,7 @@ def tiny_data():
     for robot in ("a1", "hexapod"):
         desc = load_robot(robot)
         teacher = hold_teacher(desc)
-        out.append(rollout_pairs(desc, teacher, teacher, p.pairs, p.collect_envs, seed=0,
-                                 cfg=eval_config("flat")))
+        out.append(rollout_pairs(desc, teacher, teacher, p.pairs, p.collect_envs, seed=0, cfg=eval_config("flat")))
     return out
 
 
@@ -58,8 +57,9 @@ def test_distillation_lowers_the_loss_and_exports(kind, tiny_data, tmp_path):
 
     torch.manual_seed(0)
     small = {"transformer": {"d_model": 64, "heads": 4, "layers": 1, "ff": 128}, "mlp": {"hidden": (128, 128)}}[kind]
-    res = distill(tiny_data, model=make_student(kind, **small), epochs=4, batch_size=64, lr=1e-3, patience=10,
-                  log=lambda *_: None)
+    res = distill(
+        tiny_data, model=make_student(kind, **small), epochs=4, batch_size=64, lr=1e-3, patience=10, log=lambda *_: None
+    )
     first, best = res.history[0]["val_mse"], res.best_val
     assert best < first
     ckpt = tmp_path / f"{kind}.pt"
@@ -128,17 +128,26 @@ def test_export_cli_recorded_dataset(tmp_path, tiny_data, capsys):
     a1, hexapod = tiny_data
     a1.save(tmp_path / "a1.npz")
     hexapod.save(tmp_path / "hexapod.npz")
-    assert main([str(ckpt), "--robot", "go2", "--recorded", str(tmp_path / "hexapod.npz"),
-                 "-o", str(tmp_path / "bad.onnx")]) == 2
+    assert (
+        main(
+            [str(ckpt), "--robot", "go2", "--recorded", str(tmp_path / "hexapod.npz"), "-o", str(tmp_path / "bad.onnx")]
+        )
+        == 2
+    )
     assert "robot go2 takes (N, 225)" in capsys.readouterr().err and not (tmp_path / "bad.onnx").exists()
     obs = a1.obs.copy()
     obs[3, 7] = np.nan
     RobotData("a1", obs, a1.actions).save(tmp_path / "corrupt.npz")
-    assert main([str(ckpt), "--robot", "a1", "--recorded", str(tmp_path / "corrupt.npz"),
-                 "-o", str(tmp_path / "bad.onnx")]) == 2
+    assert (
+        main(
+            [str(ckpt), "--robot", "a1", "--recorded", str(tmp_path / "corrupt.npz"), "-o", str(tmp_path / "bad.onnx")]
+        )
+        == 2
+    )
     assert "non-finite" in capsys.readouterr().err and not (tmp_path / "bad.onnx").exists()
-    assert main([str(ckpt), "--robot", "a1", "--recorded", str(tmp_path / "a1.npz"),
-                 "-o", str(tmp_path / "a1.onnx")]) == 0
+    assert (
+        main([str(ckpt), "--robot", "a1", "--recorded", str(tmp_path / "a1.npz"), "-o", str(tmp_path / "a1.onnx")]) == 0
+    )
     line = capsys.readouterr().out
     assert "(recorded)" in line and "n/a" not in line
 
@@ -173,13 +182,33 @@ def test_student_cli_on_tiny_data(tmp_path, tiny_data, capsys):
     assert meta["hparams"] == {"hidden": [64, 64]}  # the preset's student size, not the paper's
     # --init continues from a checkpoint (history carried on), and refuses a student of the other kind
     more = tmp_path / "mlp_more.pt"
-    assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--init", str(out),
-                       "--out", str(more)]) == 0
+    assert (
+        train_main(
+            [
+                "student",
+                "--kind",
+                "mlp",
+                "--data",
+                str(tmp_path),
+                "--preset",
+                "tiny",
+                "--init",
+                str(out),
+                "--out",
+                str(more),
+            ]
+        )
+        == 0
+    )
     _, meta2 = load_student(more)
     assert len(meta2["history"]) > len(meta["history"]) and meta2["init"] == str(out)
     capsys.readouterr()
-    assert train_main(["student", "--kind", "transformer", "--data", str(tmp_path), "--preset", "tiny",
-                       "--init", str(out)]) == 2
+    assert (
+        train_main(
+            ["student", "--kind", "transformer", "--data", str(tmp_path), "--preset", "tiny", "--init", str(out)]
+        )
+        == 2
+    )
     assert "is a mlp student" in capsys.readouterr().err
 
 
@@ -194,8 +223,17 @@ def test_table_and_bar_plot(tmp_path):
     from unilegs.training.distill import format_table
     from unilegs.training.distill_cli import bar_plot
 
-    table = {r: {"transformer": v, "mlp": v - 0.05} for r, v in
-             (("a1", 0.8), ("aliengo", 0.97), ("anymal", 0.96), ("hexapod", 0.99), ("octopod", 0.98), ("go2", 0.72))}
+    table = {
+        r: {"transformer": v, "mlp": v - 0.05}
+        for r, v in (
+            ("a1", 0.8),
+            ("aliengo", 0.97),
+            ("anymal", 0.96),
+            ("hexapod", 0.99),
+            ("octopod", 0.98),
+            ("go2", 0.72),
+        )
+    }
     md = format_table(table, ["transformer", "mlp"])
     assert "| *Average (training)* | 1.0000 | 0.9400 | 0.8900 |" in md and md.strip().endswith("| 0.7200 | 0.6700 |")
     bar_plot(table, ["transformer", "mlp"], tmp_path / "t.png")
@@ -222,9 +260,33 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
     out, dag = tmp_path / "mlp.pt", tmp_path / "mlp_dagger.pt"
     assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--out", str(out)]) == 0
     capsys.readouterr()
-    assert train_main(["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--init", str(out),
-                       "--dagger", "--dagger-rounds", "2", "--dagger-epochs", "3", "--dagger-envs", "4",
-                       "--teachers", str(teachers), "--out", str(dag)]) == 0
+    assert (
+        train_main(
+            [
+                "student",
+                "--kind",
+                "mlp",
+                "--data",
+                str(tmp_path),
+                "--preset",
+                "tiny",
+                "--init",
+                str(out),
+                "--dagger",
+                "--dagger-rounds",
+                "2",
+                "--dagger-epochs",
+                "3",
+                "--dagger-envs",
+                "4",
+                "--teachers",
+                str(teachers),
+                "--out",
+                str(dag),
+            ]
+        )
+        == 0
+    )
     log = capsys.readouterr().out
     per_round = DISTILL_PRESETS["tiny"].dagger_pairs * len(tiny_data)
     start = sum(len(d.obs) for d in tiny_data)

@@ -8,8 +8,8 @@ import uuid
 import can
 import numpy as np
 import pytest
-
 from waiting import wait_until  # noqa: I001  (tests/hal/waiting.py)
+
 from unilegs.hal.base import HalError, HalStateError, JointCommand, Lifecycle
 from unilegs.hal.can.backend import CanHal
 from unilegs.hal.can.emulator import MitMotorEmulator
@@ -28,8 +28,6 @@ from unilegs.hal.can.mit import (
 
 KATZ = MitRanges()  # P ±12.5, V ±65, KP 0..500, KD 0..5, T ±18
 AK80_9 = MitRanges(v_min=-50, v_max=50, t_min=-18, t_max=18)
-
-
 
 
 # ---- frames worked by hand -------------------------------------------------------------------------------------------

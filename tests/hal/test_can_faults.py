@@ -83,8 +83,9 @@ class Injector:
         pass
 
 
-def run_with_fault(go2, faults: CanFaults, duration_s: float = 4.0, stale_s: float = STALE_S,
-                   reply_timeout_s: float = REPLY_TIMEOUT_S):
+def run_with_fault(
+    go2, faults: CanFaults, duration_s: float = 4.0, stale_s: float = STALE_S, reply_timeout_s: float = REPLY_TIMEOUT_S
+):
     channel = f"unilegs-faults-{uuid.uuid4().hex}"
     names = list(go2.joint_names)
     hal = RecordingCanHal(names, config(channel, names, reply_timeout_s))
@@ -97,8 +98,15 @@ def run_with_fault(go2, faults: CanFaults, duration_s: float = 4.0, stale_s: flo
         hal.open()
         probe = Probe(hal)
         inj = Injector(emu, probe, faults)
-        cfg = LoopConfig(rate_hz=50.0, duration_s=duration_s, auto=True, passive_s=0.2, stand_s=0.4,
-                         exit_after_damp_s=0.2, safety=SafetyConfig(stale_state_s=stale_s, overrun_s=1.0))
+        cfg = LoopConfig(
+            rate_hz=50.0,
+            duration_s=duration_s,
+            auto=True,
+            passive_s=0.2,
+            stand_s=0.4,
+            exit_after_damp_s=0.2,
+            safety=SafetyConfig(stale_state_s=stale_s, overrun_s=1.0),
+        )
         loop = ControlLoop(hal, go2, None, inj, RealClock(), cfg, recorder=probe, log=lambda *_: None)
         inj.loop = loop
         stats = loop.run()
@@ -191,7 +199,7 @@ def test_lossy_and_duplicated_replies_do_not_damp(go2, faults, replies_per_frame
     # Generous watchdogs: this is about lossy links not being faults, not about timing (a VM stall is not a loss).
     r = run_with_fault(go2, faults, duration_s=2.2, stale_s=1.0, reply_timeout_s=1.0)
     assert r.inj.tick is not None and r.loop.fault is None, r.stats.summary()
-    after = r.probe.ticks[r.inj.tick:]
+    after = r.probe.ticks[r.inj.tick :]
     assert len(after) >= 40 and all(m == "STAND" for _, m, _ in after)
     fresh = sum(after[i][2] != after[i - 1][2] for i in range(1, len(after)))
     assert fresh >= min_fresh * (len(after) - 1)  # the state kept arriving
@@ -209,6 +217,7 @@ def test_emulator_fault_frames():
     with MitMotorEmulator(channel, {5: r, 6: r}, watchdog_s=1.0) as emu:
         bus = can.Bus(channel=channel, interface="virtual")
         try:
+
             def exchange(data: bytes, motor: int = 5, expect: int = 1) -> list[bytes]:
                 """Send one frame; collect replies until ``expect`` came (or 2 s), then 30 ms more for extras."""
                 bus.send(can.Message(arbitration_id=motor, data=data, is_extended_id=False))

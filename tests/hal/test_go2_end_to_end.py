@@ -57,8 +57,19 @@ class Emulator:
 
     def __init__(self, port: int, *args: str) -> None:
         self.port = port
-        cmd = [sys.executable, "-m", "unilegs.hal.go2.emulate_cli", "go2", "--port", str(port), "--report-every",
-               "0.25", "--cmd-timeout-ms", "1000", *args]
+        cmd = [
+            sys.executable,
+            "-m",
+            "unilegs.hal.go2.emulate_cli",
+            "go2",
+            "--port",
+            str(port),
+            "--report-every",
+            "0.25",
+            "--cmd-timeout-ms",
+            "1000",
+            *args,
+        ]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -130,8 +141,22 @@ def test_stand_walk_and_damp_from_the_remote(hold_policy, go2_desc, capsys):
     port = free_port()
     emu = Emulator(port, "--remote", REMOTE)
     try:
-        rc = cli.main(["--hal", "go2", "--port", str(port), "--policy", str(hold_policy), "--duration", "9",
-                       "--stale-ms", "500", "--overrun-ms", "500"])
+        rc = cli.main(
+            [
+                "--hal",
+                "go2",
+                "--port",
+                str(port),
+                "--policy",
+                str(hold_policy),
+                "--duration",
+                "9",
+                "--stale-ms",
+                "500",
+                "--overrun-ms",
+                "500",
+            ]
+        )
     finally:
         emu_rc = emu.stop()
     out = capsys.readouterr().out
@@ -164,8 +189,21 @@ def test_an_emulator_fault_from_the_command_line_ends_in_damp(go2_desc, capsys):
     port = free_port()
     emu = Emulator(port, "--remote", "2.5:L2+A,4:", "--fault", "freeze@4.5")  # freeze during the stand ramp
     try:
-        rc = cli.main(["--hal", "go2", "--port", str(port), "--no-policy", "--duration", "5.5",
-                       "--stale-ms", "300", "--overrun-ms", "500"])
+        rc = cli.main(
+            [
+                "--hal",
+                "go2",
+                "--port",
+                str(port),
+                "--no-policy",
+                "--duration",
+                "5.5",
+                "--stale-ms",
+                "300",
+                "--overrun-ms",
+                "500",
+            ]
+        )
     finally:
         emu.stop()
     out = capsys.readouterr().out
@@ -213,8 +251,12 @@ def test_another_lowcmd_publisher_is_refused_before_any_command(capsys):
 def test_no_robot_fails_fast_naming_the_key_and_the_emulator():
     port = free_port()  # nothing listens there
     t0 = time.monotonic()
-    p = subprocess.run([sys.executable, "-m", "unilegs.runtime.cli", "--hal", "go2", "--port", str(port),
-                        "--no-policy"], capture_output=True, text=True, timeout=60)
+    p = subprocess.run(
+        [sys.executable, "-m", "unilegs.runtime.cli", "--hal", "go2", "--port", str(port), "--no-policy"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     elapsed = time.monotonic() - t0
     assert p.returncode == cli.EXIT_REFUSED, (p.stdout, p.stderr)
     assert elapsed < 10.0  # 3 s connect timeout + interpreter start-up
@@ -241,8 +283,10 @@ README = Path(__file__).resolve().parents[2] / "hal" / "README.md"
 
 def readme_configs() -> dict[str, str]:
     """The ```json5 blocks of hal/README.md whose first line is ``// <name>.json5``."""
-    return {m.group(1): m.group(0)[len("```json5"):-3]
-            for m in re.finditer(r"```json5\n// (\S+\.json5)\n.*?```", README.read_text(), re.S)}
+    return {
+        m.group(1): m.group(0)[len("```json5") : -3]
+        for m in re.finditer(r"```json5\n// (\S+\.json5)\n.*?```", README.read_text(), re.S)
+    }
 
 
 def make_certs(d: Path) -> None:
@@ -255,7 +299,7 @@ def make_certs(d: Path) -> None:
     from cryptography.hazmat.primitives.asymmetric import ec
     from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
     name = lambda cn: x509.Name([x509.NameAttribute(NameOID.COMMON_NAME, cn)])  # noqa: E731
     pem = serialization.Encoding.PEM
 
@@ -281,7 +325,8 @@ def make_certs(d: Path) -> None:
         key = ec.generate_private_key(ec.SECP256R1())
         (d / f"{file}.pem").write_bytes(cert(cn, key, ca.subject, ca_key, san=san, usage=usage).public_bytes(pem))
         (d / f"{file}.key").write_bytes(
-            key.private_bytes(pem, serialization.PrivateFormat.PKCS8, serialization.NoEncryption()))
+            key.private_bytes(pem, serialization.PrivateFormat.PKCS8, serialization.NoEncryption())
+        )
 
 
 def stiff(desc, kp: float = 20.0) -> JointCommand:
@@ -298,7 +343,8 @@ def test_documented_robot_network_configs(tmp_path, go2_desc):
     for fname, text in files.items():  # as documented, certificates from the temporary folder
         (tmp_path / fname).write_text(text.replace("/etc/unilegs/tls/", f"{tmp_path}/"))
     (tmp_path / "viewer-mtls.json5").write_text(
-        (tmp_path / "controller-mtls.json5").read_text().replace("controller.", "viewer."))
+        (tmp_path / "controller-mtls.json5").read_text().replace("controller.", "viewer.")
+    )
     names = list(go2_desc.joint_names)
 
     def robot(config: str, ep: str) -> Go2Emulator:  # the listen address explicit: it wins over the file's
@@ -328,6 +374,7 @@ def test_documented_robot_network_configs(tmp_path, go2_desc):
     stop = threading.Event()
     try:
         hal.open()
+
         # The owner check still works through the ACL: a LowCmd published on the robot side reaches us.
         def sport_mode() -> None:  # e.g. the robot's sport service, routed by the bridge
             while not stop.wait(0.01):

@@ -114,16 +114,28 @@ def run_with_fault(go2, faults: dict, mode: Mode, stale_s: float, duration_s: fl
     emu.start()
     # The HAL's own stale watchdog is set wider than the loop's, so the loop's reaction is what gets measured (the
     # HAL's is covered in test_go2_zenoh.py); its command watchdog is generous (the test is not about GIL stalls).
-    hal = RecordingHal(list(go2.joint_names), ZenohOptions(port=port), state_timeout_s=2 * stale_s,
-                       command_timeout_s=1.0, damp_kd=go2.damp_kd)
+    hal = RecordingHal(
+        list(go2.joint_names),
+        ZenohOptions(port=port),
+        state_timeout_s=2 * stale_s,
+        command_timeout_s=1.0,
+        damp_kd=go2.damp_kd,
+    )
     try:
         hal.open()
         probe = Probe(hal)
         inj = Injector(emu, probe, mode, faults)
         policy = StubPolicy(go2, lambda obs, n: initial_action(go2))  # holds the default pose: a well-behaved WALK
-        cfg = LoopConfig(rate_hz=RATE_HZ, duration_s=duration_s, auto=True, passive_s=0.2, stand_s=0.6,
-                         walk_after_s=0.1, exit_after_damp_s=0.2,
-                         safety=SafetyConfig(stale_state_s=stale_s, overrun_s=1.0))
+        cfg = LoopConfig(
+            rate_hz=RATE_HZ,
+            duration_s=duration_s,
+            auto=True,
+            passive_s=0.2,
+            stand_s=0.6,
+            walk_after_s=0.1,
+            exit_after_damp_s=0.2,
+            safety=SafetyConfig(stale_state_s=stale_s, overrun_s=1.0),
+        )
         loop = ControlLoop(hal, go2, policy, inj, RealClock(), cfg, recorder=probe, log=lambda *_: None)
         inj.loop = loop
         stats = loop.run()  # must return: every fault is handled inside the loop
@@ -179,7 +191,7 @@ def test_stale_type_fault_damps_within_two_ticks_of_the_stale_limit(go2, faults,
     assert ticks[k_fresh][0] > ticks[r.inj.tick][0] - 0.5 * STALE_S, "the state went stale before the fault"
     t_detectable = ticks[k_fresh][0] + STALE_S
     k_first = next(i for i, tk in enumerate(ticks) if tk[0] > t_detectable)
-    assert 0 <= k - k_first <= 2, (k, k_first, ticks[k_fresh:k + 1])
+    assert 0 <= k - k_first <= 2, (k, k_first, ticks[k_fresh : k + 1])
     hs = r.hal.stats
     if "corrupt" in faults:
         assert hs["bad_crc"] > r.inj.hal_stats["bad_crc"] + 20  # frames kept coming; each failed the CRC, counted
@@ -205,12 +217,12 @@ def test_benign_link_faults_do_not_damp(go2, faults, mode):
     r = run_with_fault(go2, faults, mode, BENIGN_STALE_S, duration_s=2.8)
     assert r.inj.tick is not None, "the loop never reached the mode the fault was to be injected in"
     assert r.loop.fault is None, r.stats.summary()
-    after = r.probe.ticks[r.inj.tick:]
+    after = r.probe.ticks[r.inj.tick :]
     assert len(after) >= 40 and all(m in ("STAND", "WALK") for _, m, _, _ in after)  # never damped
     fresh = sum(after[i][2] != after[i - 1][2] for i in range(1, len(after)))
     assert fresh >= 0.5 * (len(after) - 1)  # the state kept arriving (catch-up ticks after a VM stall see none)
     if "drop" in faults:  # the fault was really on: fresh frames per tick halved (500 Hz state, 50 Hz loop)
-        before = r.probe.ticks[r.inj.tick - 25:r.inj.tick + 1]  # half a second: the emulator's rate is noisy
+        before = r.probe.ticks[r.inj.tick - 25 : r.inj.tick + 1]  # half a second: the emulator's rate is noisy
         rate_before = (before[-1][2] - before[0][2]) / (len(before) - 1)
         rate_after = (after[-1][2] - after[0][2]) / (len(after) - 1)
         assert 0.25 < rate_after / rate_before < 0.75, (rate_before, rate_after)

@@ -17,8 +17,8 @@ from unilegs.hal.go2.messages import (
     VEL_STOP_F,
     FrameCrcError,
     FrameError,
-    FrameHeadError,
     FrameHeaderError,
+    FrameHeadError,
     FrameSizeError,
     LowCmd,
     LowState,
@@ -79,7 +79,7 @@ def test_crc_excludes_only_the_last_word():
 def test_init_lowcmd_payload_matches_the_sdk_serialisation():
     payload = init_lowcmd().encode()
     assert len(payload) == 812
-    assert payload[:12].hex() == "00010000" "feefff00" "00000000"
+    assert payload[:12].hex() == "00010000feefff0000000000"
     assert payload[-4:].hex() == "cd77e506"  # 0x06E577CD little-endian at body offset 804
 
 
@@ -335,24 +335,60 @@ def test_pycdr2_serialises_the_same_bytes():
     def zeros(n, v=0):
         return lambda: [v] * n
 
-    head = [("head", array[uint8, 2], zeros(2)), ("level_flag", uint8, 0), ("frame_reserve", uint8, 0),
-            ("sn", array[uint32, 2], zeros(2)), ("version", array[uint32, 2], zeros(2)), ("bandwidth", uint16, 0)]
-    MotorCmd_ = idl("MotorCmd_", [("mode", uint8, 0)] + [(f, float32, 0.0) for f in ("q", "dq", "tau", "kp", "kd")]
-                    + [("reserve", array[uint32, 3], zeros(3))])
+    head = [
+        ("head", array[uint8, 2], zeros(2)),
+        ("level_flag", uint8, 0),
+        ("frame_reserve", uint8, 0),
+        ("sn", array[uint32, 2], zeros(2)),
+        ("version", array[uint32, 2], zeros(2)),
+        ("bandwidth", uint16, 0),
+    ]
+    MotorCmd_ = idl(
+        "MotorCmd_",
+        [("mode", uint8, 0)]
+        + [(f, float32, 0.0) for f in ("q", "dq", "tau", "kp", "kd")]
+        + [("reserve", array[uint32, 3], zeros(3))],
+    )
     BmsCmd_ = idl("BmsCmd_", [("off", uint8, 0), ("reserve", array[uint8, 3], zeros(3))])
-    LowCmd_ = idl("LowCmd_", head + [
-        ("motor_cmd", array[MotorCmd_, 20], lambda: [MotorCmd_() for _ in range(20)]), ("bms_cmd", BmsCmd_, BmsCmd_),
-        ("wireless_remote", array[uint8, 40], zeros(40)), ("led", array[uint8, 12], zeros(12)),
-        ("fan", array[uint8, 2], zeros(2)), ("gpio", uint8, 0), ("reserve", uint32, 0), ("crc", uint32, 0)])
-    IMU_ = idl("IMUState_", [(f, array[float32, k], zeros(k, 0.0)) for f, k in
-                             (("quaternion", 4), ("gyroscope", 3), ("accelerometer", 3), ("rpy", 3))]
-               + [("temperature", int8, 0)])
-    MotorState_ = idl("MotorState_", [("mode", uint8, 0)] + [(f, float32, 0.0) for f in
-                      ("q", "dq", "ddq", "tau_est", "q_raw", "dq_raw", "ddq_raw")]
-                      + [("temperature", int8, 0), ("lost", uint32, 0), ("reserve", array[uint32, 2], zeros(2))])
-    Bms_ = idl("BmsState_", [(f, uint8, 0) for f in ("version_high", "version_low", "status", "soc")]
-               + [("current", int32, 0), ("cycle", uint16, 0), ("bq_ntc", array[int8, 2], zeros(2)),
-                             ("mcu_ntc", array[int8, 2], zeros(2)), ("cell_vol", array[uint16, 15], zeros(15))])
+    LowCmd_ = idl(
+        "LowCmd_",
+        head
+        + [
+            ("motor_cmd", array[MotorCmd_, 20], lambda: [MotorCmd_() for _ in range(20)]),
+            ("bms_cmd", BmsCmd_, BmsCmd_),
+            ("wireless_remote", array[uint8, 40], zeros(40)),
+            ("led", array[uint8, 12], zeros(12)),
+            ("fan", array[uint8, 2], zeros(2)),
+            ("gpio", uint8, 0),
+            ("reserve", uint32, 0),
+            ("crc", uint32, 0),
+        ],
+    )
+    IMU_ = idl(
+        "IMUState_",
+        [
+            (f, array[float32, k], zeros(k, 0.0))
+            for f, k in (("quaternion", 4), ("gyroscope", 3), ("accelerometer", 3), ("rpy", 3))
+        ]
+        + [("temperature", int8, 0)],
+    )
+    MotorState_ = idl(
+        "MotorState_",
+        [("mode", uint8, 0)]
+        + [(f, float32, 0.0) for f in ("q", "dq", "ddq", "tau_est", "q_raw", "dq_raw", "ddq_raw")]
+        + [("temperature", int8, 0), ("lost", uint32, 0), ("reserve", array[uint32, 2], zeros(2))],
+    )
+    Bms_ = idl(
+        "BmsState_",
+        [(f, uint8, 0) for f in ("version_high", "version_low", "status", "soc")]
+        + [
+            ("current", int32, 0),
+            ("cycle", uint16, 0),
+            ("bq_ntc", array[int8, 2], zeros(2)),
+            ("mcu_ntc", array[int8, 2], zeros(2)),
+            ("cell_vol", array[uint16, 15], zeros(15)),
+        ],
+    )
     LowState_ = idl("LowState_", head + [
         ("imu_state", IMU_, IMU_), ("motor_state", array[MotorState_, 20], lambda: [MotorState_() for _ in range(20)]),
         ("bms_state", Bms_, Bms_), ("foot_force", array[int16, 4], zeros(4)),

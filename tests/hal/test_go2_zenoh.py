@@ -13,8 +13,8 @@ import time
 import numpy as np
 import pytest
 import zenoh
-
 from waiting import wait_until  # noqa: I001  (tests/hal/waiting.py)
+
 from unilegs.hal.base import HalError, HalStateError, JointCommand, Lifecycle
 from unilegs.hal.go2.backend import Go2Hal, sdk_index_map
 from unilegs.hal.go2.messages import GO2_MOTOR_NAMES, LowCmd, LowState, Remote
@@ -31,8 +31,6 @@ def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
-
-
 
 
 class FakeRobot:
@@ -359,9 +357,10 @@ def test_acl_config_denies_lowcmd_puts(tmp_path):
     )
     port = free_port()
     got: list[tuple[str, bytes]] = []
-    with open_session(ZenohOptions(serve=True, port=port, config_file=acl)) as guarded, open_session(
-        ZenohOptions(port=port)
-    ) as sender:
+    with (
+        open_session(ZenohOptions(serve=True, port=port, config_file=acl)) as guarded,
+        open_session(ZenohOptions(port=port)) as sender,
+    ):
         guarded.declare_subscriber("rt/**", lambda s: got.append((str(s.key_expr), s.payload.to_bytes())))
         assert wait_until(lambda: (sender.put("rt/lowstate", b"probe"), got)[1], 3.0)  # the link is up
         for _ in range(10):
@@ -383,7 +382,7 @@ def test_tls_link_with_a_self_signed_certificate(tmp_path):
     from cryptography.hazmat.primitives.asymmetric import ec
     from cryptography.x509.oid import NameOID
 
-    now = datetime.datetime.now(datetime.timezone.utc)
+    now = datetime.datetime.now(datetime.UTC)
 
     def cert(subject, issuer, pub, sign_key, ca: bool, san=None):
         b = (x509.CertificateBuilder().subject_name(subject).issuer_name(issuer).public_key(pub)

@@ -7,6 +7,9 @@ import uuid
 
 import numpy as np
 import pytest
+from test_can import NAMES as CAN_NAMES  # noqa: I001  (sibling test modules)
+from test_can import config as can_config
+from test_go2_zenoh import ISAAC_NAMES, FakeRobot, free_port
 
 from unilegs.hal.base import HalStateError, JointCommand, Lifecycle
 from unilegs.hal.can.backend import CanHal
@@ -15,9 +18,6 @@ from unilegs.hal.go2.backend import Go2Hal
 from unilegs.hal.go2.transport import ZenohOptions
 from unilegs.hal.sim import SimHal
 from unilegs.robot import load_robot
-
-from test_can import NAMES as CAN_NAMES, config as can_config  # noqa: I001  (sibling test modules)
-from test_go2_zenoh import ISAAC_NAMES, FakeRobot, free_port
 
 
 def hold(n: int, kp: float = 5.0) -> JointCommand:
@@ -53,11 +53,11 @@ def test_illegal_transitions_are_refused_and_damping_latches(backend):
     for call in (hal.enable, lambda: hal.write(hold(n))):  # nothing opened yet
         with pytest.raises(HalStateError):
             call()
-    hal.damp()                                             # a no-op before open, never an error
+    hal.damp()  # a no-op before open, never an error
     assert hal.lifecycle is Lifecycle.UNCONFIGURED
     hal.open()
     assert hal.lifecycle is Lifecycle.INACTIVE and hal.read() is not None
-    for call in (hal.open, lambda: hal.write(hold(n))):    # open twice; commands before enable
+    for call in (hal.open, lambda: hal.write(hold(n))):  # open twice; commands before enable
         with pytest.raises(HalStateError):
             call()
     hal.enable()
@@ -68,14 +68,14 @@ def test_illegal_transitions_are_refused_and_damping_latches(backend):
     hal.write(hold(n))
     hal.damp()
     assert hal.lifecycle is Lifecycle.DAMPING
-    hal.write(hold(n))                                     # ignored: damping latches
+    hal.write(hold(n))  # ignored: damping latches
     hal.damp()
-    for call in (hal.open, hal.enable):                    # no way back to ACTIVE
+    for call in (hal.open, hal.enable):  # no way back to ACTIVE
         with pytest.raises(HalStateError):
             call()
     assert hal.lifecycle is Lifecycle.DAMPING
     hal.close()
-    hal.close()                                            # idempotent
+    hal.close()  # idempotent
     assert hal.lifecycle is Lifecycle.FINALIZED
     hal.damp()
     for call in (hal.open, hal.enable, lambda: hal.write(hold(n))):

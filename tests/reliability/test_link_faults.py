@@ -3,11 +3,14 @@
 ``ControlLoop`` at 50 Hz in real time), and no stiff LowCmd of ours follows the damping.
 
 Rows (issue 12 "Why" bullet -> test):
-* a steady 50 ms state delay collapsed the robot while we kept walking -> ``test_a_late_link_damps_within_half_a_second``
-  (in process, walking) and ``test_emulator_delay_fault_from_the_command_line_damps`` (the two CLIs, the issue's
-  ``unilegs-emulate go2 --fault delay=50``); a delay inside the bound does not damp -> ``test_a_small_delay_does_not_damp``;
+* a steady 50 ms state delay collapsed the robot while we kept walking ->
+  ``test_a_late_link_damps_within_half_a_second`` (in process, walking) and
+  ``test_emulator_delay_fault_from_the_command_line_damps`` (the two CLIs, the issue's
+  ``unilegs-emulate go2 --fault delay=50``); a delay inside the bound does not damp ->
+  ``test_a_small_delay_does_not_damp``;
 * another LowCmd publisher while walking had all its frames applied -> ``test_a_second_commander_while_walking_damps``;
-  one started before us -> ``tests/hal/test_go2_end_to_end.py::test_another_lowcmd_publisher_is_refused_before_any_command``
+  one started before us ->
+  ``tests/hal/test_go2_end_to_end.py::test_another_lowcmd_publisher_is_refused_before_any_command``
   (the default config: our controller is a zenoh client, the robot side routes the intruder's samples to it);
 * ``unilegs-run --hal go2`` warns on a link that is neither loopback nor mutual TLS -> ``test_link_warning``.
 
@@ -112,8 +115,15 @@ def walk_with(go2, action, duration_s: float = 4.0, port: int | None = None, emu
     try:
         hal.open()
         policy = StubPolicy(go2, lambda obs, n: initial_action(go2))  # holds the default pose: a well-behaved WALK
-        cfg = LoopConfig(rate_hz=50.0, duration_s=duration_s, passive_s=0.2, stand_s=0.6, walk_after_s=0.1,
-                         exit_after_damp_s=0.3, safety=SafetyConfig(stale_state_s=0.3, overrun_s=1.0))
+        cfg = LoopConfig(
+            rate_hz=50.0,
+            duration_s=duration_s,
+            passive_s=0.2,
+            stand_s=0.6,
+            walk_after_s=0.1,
+            exit_after_damp_s=0.3,
+            safety=SafetyConfig(stale_state_s=0.3, overrun_s=1.0),
+        )
         loop = ControlLoop(hal, go2, policy, trigger, RealClock(), cfg, recorder=probe, log=lambda *_: None)
         trigger.loop = loop
         loop.run()
@@ -196,8 +206,23 @@ def test_emulator_delay_fault_from_the_command_line_damps(tmp_path, capsys):
     # L2+A at 2.5 s: the runtime is up by then (a chord already held when it starts does not fire)
     emu = Emulator(port, "--remote", "2.5:L2+A,4:", "--fault", "delay=50@5")  # during the stand
     try:
-        rc = cli.main(["--hal", "go2", "--port", str(port), "--no-policy", "--duration", "7",
-                       "--stale-ms", "300", "--overrun-ms", "500", "--record", str(tmp_path / "go2.mcap")])
+        rc = cli.main(
+            [
+                "--hal",
+                "go2",
+                "--port",
+                str(port),
+                "--no-policy",
+                "--duration",
+                "7",
+                "--stale-ms",
+                "300",
+                "--overrun-ms",
+                "500",
+                "--record",
+                str(tmp_path / "go2.mcap"),
+            ]
+        )
     finally:
         emu.stop()
     out = capsys.readouterr().out
@@ -231,8 +256,10 @@ def test_link_warning(capsys):
 
 def test_link_warning_accepts_mutual_tls(tmp_path):
     conf = tmp_path / "mtls.json5"
-    conf.write_text('{ transport: { link: { protocols: ["tls"], tls: { root_ca_certificate: "/x/ca.pem", '
-                    'connect_certificate: "/x/c.pem", connect_private_key: "/x/c.key", enable_mtls: true } } } }')
+    conf.write_text(
+        '{ transport: { link: { protocols: ["tls"], tls: { root_ca_certificate: "/x/ca.pem", '
+        'connect_certificate: "/x/c.pem", connect_private_key: "/x/c.key", enable_mtls: true } } } }'
+    )
     assert link_warning(ZenohOptions(connect=("tls/192.168.123.18:7447",), config_file=Path(conf))) is None
     server_only = tmp_path / "tls.json5"
     server_only.write_text('{ transport: { link: { protocols: ["tls"], tls: { root_ca_certificate: "/x/ca.pem" } } } }')

@@ -2,7 +2,8 @@
 
 Rows (issue 12 "Why" bullet -> test):
 * ``kill -9`` after 5 s left a 0-byte MCAP -> ``test_kill_9_loses_at_most_the_last_second_of_the_recording``;
-* SIGTERM did not damp, printed no summary, left 0 bytes -> ``test_sigterm_damps_prints_the_summary_and_closes_the_file``;
+* SIGTERM did not damp, printed no summary, left 0 bytes ->
+  ``test_sigterm_damps_prints_the_summary_and_closes_the_file``;
 * RSS grew from per-tick lists -> ``test_run_statistics_stay_bounded`` (the 30-minute figure is
   ``benchmarks/bench_rss.py``, a benchmark, not a test);
 * the HAL's counters reached neither the summary nor the recording -> ``test_hal_counters_reach_summary_and_recording``
@@ -40,8 +41,9 @@ RUN = [sys.executable, "-m", "unilegs.runtime.cli", "--hal", "sim", "--cmd", "0.
 def start_run(tmp_path: Path, *flags: str) -> tuple[subprocess.Popen, Path]:
     mcap = tmp_path / "run.mcap"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([*RUN, "--record", str(mcap), *flags], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, env=env)
+    proc = subprocess.Popen(
+        [*RUN, "--record", str(mcap), *flags], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
     return proc, mcap
 
 
@@ -129,7 +131,7 @@ def test_run_statistics_stay_bounded():
     # memory: the ring is allocated (and touched) up front; appending a day of ticks allocates nothing
     big = Samples()
     before = big._buf.nbytes
-    for i in range(200_000):
+    for _ in range(200_000):
         big.append(1e-3)
     assert big._buf.nbytes == before and len(big) == 200_000
 
@@ -201,8 +203,9 @@ def test_no_catch_up_burst_after_a_stall(go2):
     hal.open()
     ticks = _Ticks()
     cfg = LoopConfig(rate_hz=50.0, duration_s=2.0, safety=SafetyConfig(overrun_s=2.0, stale_state_s=2.0))
-    loop = ControlLoop(hal, go2, None, _StallOnce(at_tick=20, stall_s=0.35), RealClock(), cfg, ticks,
-                       log=lambda *_: None)
+    loop = ControlLoop(
+        hal, go2, None, _StallOnce(at_tick=20, stall_s=0.35), RealClock(), cfg, ticks, log=lambda *_: None
+    )
     stats = loop.run()
     hal.close()
     gaps = np.diff(ticks.t)

@@ -64,12 +64,31 @@ def one_line_error(capsys, prefix: str) -> str:
 # ---- numbers that would switch a safety check off or hang the loop --------------------------------------------------
 
 BAD_FLAGS = [
-    ["--max-tilt", "nan"], ["--max-tilt", "500"], ["--max-tilt", "-1"], ["--stale-ms", "nan"], ["--stale-ms", "inf"],
+    ["--max-tilt", "nan"],
+    ["--max-tilt", "500"],
+    ["--max-tilt", "-1"],
+    ["--stale-ms", "nan"],
+    ["--stale-ms", "inf"],
     ["--stale-ms", "5"],  # under one 20 ms period: would fault on every tick
-    ["--overrun-ms", "nan"], ["--overrun-ms", "0"], ["--rate", "0"], ["--rate", "-5"], ["--rate", "nan"],
-    ["--rate", "inf"], ["--rate", "1e9"], ["--duration", "nan"], ["--duration", "-1"], ["--duration", "inf"],
-    ["--warm-ms", "nan"], ["--warm-ms", "-2"], ["--warm-ms", "15"], ["--port", "0"], ["--port", "70000"],
-    ["--max-state-age-ms", "nan"], ["--max-state-age-ms", "0"], ["--rate", "abc"], ["--cmd", "nan,0,0"],
+    ["--overrun-ms", "nan"],
+    ["--overrun-ms", "0"],
+    ["--rate", "0"],
+    ["--rate", "-5"],
+    ["--rate", "nan"],
+    ["--rate", "inf"],
+    ["--rate", "1e9"],
+    ["--duration", "nan"],
+    ["--duration", "-1"],
+    ["--duration", "inf"],
+    ["--warm-ms", "nan"],
+    ["--warm-ms", "-2"],
+    ["--warm-ms", "15"],
+    ["--port", "0"],
+    ["--port", "70000"],
+    ["--max-state-age-ms", "nan"],
+    ["--max-state-age-ms", "0"],
+    ["--rate", "abc"],
+    ["--cmd", "nan,0,0"],
     ["--cmd", "1,2"],
 ]
 
@@ -86,17 +105,32 @@ def test_bad_numeric_flag_is_refused(flags, no_hal, capsys):
 
 def test_configs_refuse_what_would_switch_a_check_off():
     nan = math.nan
-    for kw in ({"max_tilt_deg": nan}, {"max_tilt_deg": 500.0}, {"stale_state_s": nan}, {"overrun_s": nan},
-               {"velocity_fraction": nan}, {"joint_margin": -0.1}, {"torque_fraction": 0.0}):
+    for kw in (
+        {"max_tilt_deg": nan},
+        {"max_tilt_deg": 500.0},
+        {"stale_state_s": nan},
+        {"overrun_s": nan},
+        {"velocity_fraction": nan},
+        {"joint_margin": -0.1},
+        {"torque_fraction": 0.0},
+    ):
         with pytest.raises(ValueError, match=next(iter(kw))):
             SafetyConfig(**kw)
-    for kw in ({"rate_hz": 0.0}, {"rate_hz": nan}, {"rate_hz": -5.0}, {"duration_s": nan}, {"warm_s": nan},
-               {"stand_s": 0.0}, {"startup_timeout_s": math.inf}):
+    for kw in (
+        {"rate_hz": 0.0},
+        {"rate_hz": nan},
+        {"rate_hz": -5.0},
+        {"duration_s": nan},
+        {"warm_s": nan},
+        {"stand_s": 0.0},
+        {"startup_timeout_s": math.inf},
+    ):
         with pytest.raises(ValueError, match=next(iter(kw))):
             LoopConfig(**kw)
 
 
 # ---- CAN config -----------------------------------------------------------------------------------------------------
+
 
 def can_toml(motors: dict[str, int], extra: str = "", motor_extra: str = "") -> str:
     lines = ['interface = "virtual"', 'channel = "abuse"', extra, "[motors]"]
@@ -144,6 +178,7 @@ def test_can_config_that_is_not_utf8_is_refused(tmp_path, capsys):
 
 # ---- recording ------------------------------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("where", ["file-in-the-way", "directory", "no-permission"])
 def test_unwritable_record_path_is_refused_before_the_hal_opens(where, tmp_path, capsys, monkeypatch):
     from unilegs.hal.sim import SimHal
@@ -169,6 +204,7 @@ def test_unwritable_record_path_is_refused_before_the_hal_opens(where, tmp_path,
 
 # ---- robot descriptions ---------------------------------------------------------------------------------------------
 
+
 def edited(old: str, new: str) -> str:
     text = GO2_TOML.read_text()
     assert old in text
@@ -179,12 +215,18 @@ BAD_ROBOT = {
     "typo dampkd": (edited("damp_kd = 3.0", "dampkd = 3.0"), "did you mean 'damp_kd'"),
     "typo in a leg": (edited('name = "FR"', 'name = "FR"\ndefault_pos = [0, 0.8, -1.5]'), "default_pos"),
     "unknown table": (edited("\n[control]\n", "\n[contrl]\nkp = 1.0\n[control]\n"), "contrl"),
-    "name format field": (edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}_{jiont}"'),
-                          "joint_name_format"),
-    "name format without joint": (edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}"'),
-                                  "joint_name_format"),
-    "name format broken": (edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}_{joint"'),
-                           "joint_name_format"),
+    "name format field": (
+        edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}_{jiont}"'),
+        "joint_name_format",
+    ),
+    "name format without joint": (
+        edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}"'),
+        "joint_name_format",
+    ),
+    "name format broken": (
+        edited('joint_name_format = "{leg}_{joint}_joint"', 'joint_name_format = "{leg}_{joint"'),
+        "joint_name_format",
+    ),
     "1e6 m thigh": (edited("thigh_length = 0.213", "thigh_length = 1e6"), "thigh_length"),
     "1e9 kg trunk": (edited("mass = 6.921", "mass = 1e9"), "trunk.mass"),
 }
@@ -208,6 +250,7 @@ def test_robot_description_that_is_not_utf8_is_refused(tmp_path, no_hal, capsys)
 
 # ---- policies -------------------------------------------------------------------------------------------------------
 
+
 def policy_with_graph(tmp_path: Path, name: str, in_type: int, out_shape: list[int], cast: bool = False) -> Path:
     """The shipped student's contract metadata on a tiny graph: Slice the first 12 observations as the action."""
     shipped = onnx.load(str(cli.shipped_policy("go2")), load_external_data=False)
@@ -221,8 +264,13 @@ def policy_with_graph(tmp_path: Path, name: str, in_type: int, out_shape: list[i
     out_type = TensorProto.FLOAT if cast or in_type == TensorProto.FLOAT else in_type
     shape = helper.make_tensor("shape", TensorProto.INT64, [len(out_shape)], out_shape)
     nodes.append(helper.make_node("Reshape", ["sl", "shape"], ["action"]))
-    graph = helper.make_graph(nodes, name, [helper.make_tensor_value_info("obs", in_type, [1, obs_size])],
-                              [helper.make_tensor_value_info("action", out_type, out_shape)], [*consts, shape])
+    graph = helper.make_graph(
+        nodes,
+        name,
+        [helper.make_tensor_value_info("obs", in_type, [1, obs_size])],
+        [helper.make_tensor_value_info("action", out_type, out_shape)],
+        [*consts, shape],
+    )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)])
     model.ir_version = 8
     for p in shipped.metadata_props:
@@ -256,6 +304,7 @@ def test_well_formed_tiny_onnx_loads(tmp_path, go2):
 
 
 # ---- export ---------------------------------------------------------------------------------------------------------
+
 
 def test_export_to_a_directory_is_refused(tmp_path, capsys):
     from unilegs.export import cli as export_cli

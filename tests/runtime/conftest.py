@@ -15,6 +15,10 @@ FOREIGN_GO2 = Path(__file__).resolve().parents[1] / "data" / "unitree_rl_gym_go2
 def wrapped(tmp_path_factory):
     """``unilegs-export --wrap`` of motion.pt with the legged_gym Go2 layout: a self-describing UniLegs ONNX."""
     out = tmp_path_factory.mktemp("wrap") / "go2_legged_gym.onnx"
-    assert export_cli.main(["--wrap", str(FOREIGN_GO2 / "motion.pt"), "--layout", "legged_gym_go2", "--robot", "go2",
-                            "-o", str(out)]) == 0
+    assert (
+        export_cli.main(
+            ["--wrap", str(FOREIGN_GO2 / "motion.pt"), "--layout", "legged_gym_go2", "--robot", "go2", "-o", str(out)]
+        )
+        == 0
+    )
     return out

@@ -43,6 +43,7 @@ def lockstep_loop(desc, policy=None, duration=3.0, operator=None, model="builtin
     hal.open()
     probe = HeightProbe(hal)
     config = LoopConfig(duration_s=duration, **cfg)
-    loop = ControlLoop(hal, desc, policy, operator or FixedCommand(), hal.clock, config, recorder=probe,
-                       log=lambda *_: None)
+    loop = ControlLoop(
+        hal, desc, policy, operator or FixedCommand(), hal.clock, config, recorder=probe, log=lambda *_: None
+    )
     return hal, loop, probe

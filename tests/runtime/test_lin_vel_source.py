@@ -47,11 +47,21 @@ def _walk(policy, go2, source, seconds=13.5):
         state = state_of(*args, **kwargs)
         state.base_lin_vel = None
         return state
+
     hal.robot.state = like_a_robot
     hal.open()
     probe = VelocityProbe(hal)
-    loop = ControlLoop(hal, go2, policy, FixedCommand((0.5, 0.0, 0.0)), hal.clock, LoopConfig(duration_s=seconds),
-                       recorder=probe, log=lambda *_: None, lin_vel_source=source(hal))
+    loop = ControlLoop(
+        hal,
+        go2,
+        policy,
+        FixedCommand((0.5, 0.0, 0.0)),
+        hal.clock,
+        LoopConfig(duration_s=seconds),
+        recorder=probe,
+        log=lambda *_: None,
+        lin_vel_source=source(hal),
+    )
     loop.run()
     hal.close()
     return loop, probe
@@ -118,6 +128,7 @@ def test_cli_accepts_base_lin_vel_on_go2_with_a_source_and_refuses_without(wrapp
     def fake_hal(*args):
         made.append(True)
         raise HalError("stop here: the refusal was passed")
+
     monkeypatch.setattr(run_cli, "make_hal", fake_hal)
     rc = run_cli.main(["--hal", "go2", "--robot", "go2", "--policy", str(wrapped), "--lin-vel-source", "zenoh"])
     assert made and rc == run_cli.EXIT_USAGE and "the refusal was passed" in capsys.readouterr().err
@@ -125,6 +136,18 @@ def test_cli_accepts_base_lin_vel_on_go2_with_a_source_and_refuses_without(wrapp
     rc = run_cli.main(["--hal", "go2", "--robot", "go2", "--policy", str(wrapped)])
     err = capsys.readouterr().err
     assert not made and rc == run_cli.EXIT_REFUSED and "--lin-vel-source zenoh" in err
-    rc = run_cli.main(["--hal", "go2", "--robot", "go2", "--policy", str(wrapped), "--lin-vel-source", "zenoh",
-                       "--lin-vel-timeout-ms", "nan"])
+    rc = run_cli.main(
+        [
+            "--hal",
+            "go2",
+            "--robot",
+            "go2",
+            "--policy",
+            str(wrapped),
+            "--lin-vel-source",
+            "zenoh",
+            "--lin-vel-timeout-ms",
+            "nan",
+        ]
+    )
     assert not made and rc == run_cli.EXIT_USAGE and "--lin-vel-timeout-ms" in capsys.readouterr().err

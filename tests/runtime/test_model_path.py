@@ -55,15 +55,23 @@ def test_a_robot_file_without_a_floor_gets_one_and_absent_meshes_are_a_note(caps
 
 def _bad_files(tmp_path: Path) -> dict[str, tuple[str, str]]:
     free = tmp_path / "nofree.xml"
-    free.write_text(MINI.read_text().replace('<freejoint name="root"/>', "").replace(
-        '<key name="home" qpos="0 0 0.30 1 0 0 0 ', '<key name="home" qpos="'))
+    free.write_text(
+        MINI.read_text()
+        .replace('<freejoint name="root"/>', "")
+        .replace('<key name="home" qpos="0 0 0.30 1 0 0 0 ', '<key name="home" qpos="')
+    )
     junk = tmp_path / "junk.xml"
     junk.write_text("this is not xml")
     html = tmp_path / "page.xml"
     html.write_text("<html><body>hi</body></html>")
-    return {"missing": (str(tmp_path / "nope.xml"), "not found"), "junk": (str(junk), "not a MuJoCo model"),
-            "html": (str(html), "not a MuJoCo model"), "toml": (str(Path(__file__)), "not a model file"),
-            "no free joint": (str(free), "free joint"), "joints missing": (str(MINI), "no hinge joint")}
+    return {
+        "missing": (str(tmp_path / "nope.xml"), "not found"),
+        "junk": (str(junk), "not a MuJoCo model"),
+        "html": (str(html), "not a MuJoCo model"),
+        "toml": (str(Path(__file__)), "not a model file"),
+        "no free joint": (str(free), "free joint"),
+        "joints missing": (str(MINI), "no hinge joint"),
+    }
 
 
 @pytest.mark.parametrize("case", ["missing", "junk", "html", "toml", "no free joint", "joints missing"])
@@ -155,8 +163,18 @@ def test_the_rollout_benchmark_refuses_a_bad_model_file_in_one_line(tmp_path):
     import sys
 
     root = Path(__file__).resolve().parents[2]
-    r = subprocess.run([sys.executable, str(root / "benchmarks" / "runtime_rollout.py"),
-                        str(root / "configs" / "policies" / "student_go2.onnx"), "--model", str(tmp_path / "nope.xml")],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 2 and r.stderr.strip().splitlines() == [f"runtime_rollout: model file not found: "
-                                                                     f"{tmp_path / 'nope.xml'}"], r.stderr
+    r = subprocess.run(
+        [
+            sys.executable,
+            str(root / "benchmarks" / "runtime_rollout.py"),
+            str(root / "configs" / "policies" / "student_go2.onnx"),
+            "--model",
+            str(tmp_path / "nope.xml"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2 and r.stderr.strip().splitlines() == [
+        f"runtime_rollout: model file not found: {tmp_path / 'nope.xml'}"
+    ], r.stderr

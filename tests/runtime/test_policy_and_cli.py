@@ -51,8 +51,7 @@ def test_corrupt_and_missing_files_are_refused(tmp_path, go2, exported):
 def test_onnx_without_contract_is_refused(tmp_path, go2):
     net = MLPTeacherPolicy(ObservationLayout(12).size, 12, (8,)).eval()
     path = tmp_path / "plain.onnx"
-    torch.onnx.export(net, (torch.zeros(2, ObservationLayout(12).size),), str(path), dynamo=True,
-                      external_data=False)
+    torch.onnx.export(net, (torch.zeros(2, ObservationLayout(12).size),), str(path), dynamo=True, external_data=False)
     with pytest.raises(ContractError, match="no UniLegs contract"):
         OnnxPolicy.load(path, go2)
 
@@ -67,8 +66,9 @@ def test_cli_refuses_mismatched_policy_before_opening_the_hal(exported, monkeypa
 
 def test_cli_stand_only_runs_in_lockstep_and_prints_a_summary(capsys, tmp_path):
     rec = tmp_path / "run.mcap"
-    rc = cli.main(["--hal", "sim", "--robot", "go2", "--no-policy", "--lockstep", "--duration", "4",
-                   "--record", str(rec)])
+    rc = cli.main(
+        ["--hal", "sim", "--robot", "go2", "--no-policy", "--lockstep", "--duration", "4", "--record", str(rec)]
+    )
     out = capsys.readouterr().out
     assert rc == cli.EXIT_OK
     assert "running the stand controller only" in out
@@ -83,8 +83,9 @@ def test_cli_stand_only_runs_in_lockstep_and_prints_a_summary(capsys, tmp_path):
 
 
 def test_cli_walks_with_a_policy(exported, capsys):
-    rc = cli.main(["--hal", "sim", "--lockstep", "--duration", "5", "--policy", str(exported["go2"]),
-                   "--max-tilt", "89"])
+    rc = cli.main(
+        ["--hal", "sim", "--lockstep", "--duration", "5", "--policy", str(exported["go2"]), "--max-tilt", "89"]
+    )
     out = capsys.readouterr().out
     assert "STAND->WALK" in out, out
     assert rc in (cli.EXIT_OK, cli.EXIT_FAULT)  # a random network may well trip a limit: that must end in DAMP

@@ -18,8 +18,9 @@ class CommandProbe:
         self.hal, self.ticks, self.events = hal, [], []
 
     def tick(self, t: float, record: dict) -> None:
-        self.ticks.append((t, record["mode"], record.get("q_target"), record.get("action"),
-                           self.hal.robot.data.qpos.copy()))
+        self.ticks.append(
+            (t, record["mode"], record.get("q_target"), record.get("action"), self.hal.robot.data.qpos.copy())
+        )
 
     def event(self, t: float, kind: str, detail: str) -> None:
         self.events.append((t, kind, detail))
@@ -31,8 +32,17 @@ def walk_ticks_of(probe: CommandProbe) -> int:
 
 
 def walk(desc, policy, warm_s: float, rate_hz: float = 50.0, duration: float = 3.0):
-    hal, loop, _ = lockstep_loop(desc, policy, duration=duration, operator=FixedCommand((0.5, 0.0, 0.0)),
-                                 passive_s=0.2, stand_s=0.5, walk_after_s=0.1, warm_s=warm_s, rate_hz=rate_hz)
+    hal, loop, _ = lockstep_loop(
+        desc,
+        policy,
+        duration=duration,
+        operator=FixedCommand((0.5, 0.0, 0.0)),
+        passive_s=0.2,
+        stand_s=0.5,
+        walk_after_s=0.1,
+        warm_s=warm_s,
+        rate_hz=rate_hz,
+    )
     probe = CommandProbe(hal)
     loop.recorder = probe
     try:
@@ -95,12 +105,14 @@ def test_check_state_names_the_non_finite_field_and_ignores_overflowing_sums(go2
     from unilegs.runtime.safety import SafetyFilter
 
     f = SafetyFilter(go2)
-    big = RobotState(0.0, np.full(12, 1e308), np.zeros(12), np.zeros(12), np.array([1.0, 0, 0, 0]), np.zeros(3),
-                     np.zeros(3))
+    big = RobotState(
+        0.0, np.full(12, 1e308), np.zeros(12), np.zeros(12), np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3)
+    )
     with pytest.warns(RuntimeWarning, match="overflow"):  # numpy says so; the state is finite, no fault
         assert f.check_state(big, check_tilt=True) is None
-    s = RobotState(0.0, go2.default_pose.copy(), np.zeros(12), np.zeros(12), np.array([1.0, 0, 0, 0]), np.zeros(3),
-                   np.zeros(3))
+    s = RobotState(
+        0.0, go2.default_pose.copy(), np.zeros(12), np.zeros(12), np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3)
+    )
     getattr(s, field)[1] = np.inf
     fault = f.check_state(s, check_tilt=True)
     assert fault is not None and fault.kind == "nan_state" and f"non-finite {field}" in fault.detail

@@ -5,7 +5,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import pytest
 
 from tests.runtime.helpers import StubPolicy, lockstep_loop
 from unilegs.hal.base import Lifecycle, RobotState
@@ -24,8 +23,9 @@ def hold_policy(desc):
 
 
 def run_walk(desc, policy, duration=3.0, **cfg):
-    hal, loop, probe = lockstep_loop(desc, policy, duration=duration, passive_s=0.2, stand_s=0.5, walk_after_s=0.1,
-                                     **cfg)
+    hal, loop, probe = lockstep_loop(
+        desc, policy, duration=duration, passive_s=0.2, stand_s=0.5, walk_after_s=0.1, **cfg
+    )
     try:
         loop.run()
     finally:
@@ -91,11 +91,20 @@ class TestWatchdogs:
 
         size = ObservationLayout(12).size
         graph = helper.make_graph(
-            [helper.make_node("Slice", ["obs", "st", "en", "ax"], ["s"]), helper.make_node("Mul", ["s", "nan"], ["actions"])],
-            "nan_policy", [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", size])],
+            [
+                helper.make_node("Slice", ["obs", "st", "en", "ax"], ["s"]),
+                helper.make_node("Mul", ["s", "nan"], ["actions"]),
+            ],
+            "nan_policy",
+            [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["batch", size])],
             [helper.make_tensor_value_info("actions", TensorProto.FLOAT, ["batch", 12])],
-            [helper.make_tensor("st", TensorProto.INT64, [1], [0]), helper.make_tensor("en", TensorProto.INT64, [1], [12]),
-             helper.make_tensor("ax", TensorProto.INT64, [1], [1]), helper.make_tensor("nan", TensorProto.FLOAT, [], [np.nan])])
+            [
+                helper.make_tensor("st", TensorProto.INT64, [1], [0]),
+                helper.make_tensor("en", TensorProto.INT64, [1], [12]),
+                helper.make_tensor("ax", TensorProto.INT64, [1], [1]),
+                helper.make_tensor("nan", TensorProto.FLOAT, [], [np.nan]),
+            ],
+        )
         model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)])
         helper.set_model_props(model, contract_metadata(go2))
         path = tmp_path / "nan.onnx"
@@ -174,16 +183,18 @@ class TestLimits:
 
     def test_limits_count_in_a_run(self, go2):
         big = StubPolicy(go2, lambda obs, k: np.ones(12))
-        hal, loop, probe = run_walk(go2, big, duration=1.5, safety=SafetyConfig(max_target_step=0.02, max_tilt_deg=89,
-                                                                               velocity_fraction=10))
+        hal, loop, probe = run_walk(
+            go2, big, duration=1.5, safety=SafetyConfig(max_target_step=0.02, max_tilt_deg=89, velocity_fraction=10)
+        )
         assert loop.safety.counts["target_step"] > 0
         logged = [d for _, kind, d in probe.events if kind == "limit"]
         assert logged and logged[0].startswith("target_step")  # every activation reaches the recording
 
     def test_check_state_passes_a_normal_state(self, go2):
         f = SafetyFilter(go2)
-        s = RobotState(0.0, go2.default_pose, np.zeros(12), np.zeros(12), np.array([1.0, 0, 0, 0]), np.zeros(3),
-                       np.zeros(3))
+        s = RobotState(
+            0.0, go2.default_pose, np.zeros(12), np.zeros(12), np.array([1.0, 0, 0, 0]), np.zeros(3), np.zeros(3)
+        )
         assert f.check_state(s, check_tilt=True) is None
         s.quat = np.array([np.cos(0.6), np.sin(0.6), 0, 0])  # 69 degrees of roll
         assert f.check_state(s, check_tilt=True).kind == "tilt"
@@ -206,8 +217,9 @@ def test_damp_latches_and_write_is_ignored(go2):
     hal.open()
     hal.enable()
     hal.damp()
-    hal.write(JointCommand(q=go2.default_pose, dq=np.zeros(12), kp=np.full(12, 50.0), kd=np.ones(12),
-                           tau_ff=np.zeros(12)))
+    hal.write(
+        JointCommand(q=go2.default_pose, dq=np.zeros(12), kp=np.full(12, 50.0), kd=np.ones(12), tau_ff=np.zeros(12))
+    )
     assert hal.robot.command.kp.max() == 0.0
     hal.close()
 

@@ -18,8 +18,7 @@ def test_stand_up_and_hold_for_5_s(robot, model):
         pytest.skip("MENAGERIE_ROOT not set")
     desc = load_robot(robot)
     passive, ramp, hold = 0.5, 2.0, 5.0
-    hal, loop, probe = lockstep_loop(desc, duration=passive + ramp + hold, model=model, passive_s=passive,
-                                     stand_s=ramp)
+    hal, loop, probe = lockstep_loop(desc, duration=passive + ramp + hold, model=model, passive_s=passive, stand_s=ramp)
     try:
         loop.run()
     finally:

@@ -54,6 +54,8 @@ def test_the_env_step_applies_the_filter_to_the_measured_state():
         prev, q = env.prev_targets.copy(), env.qpos[:, env._qidx].copy()
         env.step(torch.from_numpy(a))
         kp = np.full(desc.num_joints, desc.kp)
-        want = [safety.limit_targets(env.mapping.to_targets(a[i].astype(np.float64)), prev[i], q[i], kp)[0]
-                for i in range(3)]
+        want = [
+            safety.limit_targets(env.mapping.to_targets(a[i].astype(np.float64)), prev[i], q[i], kp)[0]
+            for i in range(3)
+        ]
         np.testing.assert_allclose(env.prev_targets, np.array(want), rtol=0, atol=1e-12)

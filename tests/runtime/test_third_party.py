@@ -25,7 +25,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 
 
 def test_wrapped_file_carries_the_layout_and_matches_the_torchscript(wrapped, go2):
-    meta = {p.key: p.value for p in onnx.load(str(wrapped)).metadata_props}
+    model = onnx.load(str(wrapped))
+    assert [o.version for o in model.opset_import if o.domain in ("", "ai.onnx")] == [18]  # the export's opset
+    meta = {p.key: p.value for p in model.metadata_props}
     assert "unilegs.layout" in meta and '"name": "legged_gym_go2"' in meta["unilegs.layout"]
     policy = OnnxPolicy.load(wrapped, go2)
     assert policy.obs_size == 48 and policy.layout.needs == {"base_lin_vel"}
@@ -53,21 +55,25 @@ def test_wrap_refuses_a_layout_of_the_wrong_size(tmp_path, capsys):
 
 
 def test_wrap_refuses_an_unknown_joint_name(tmp_path, capsys):
-    text = (Path(load_layout("legged_gym_go2").path).read_text().replace('"FL_hip_joint"', '"FL_hip_jiont"'))
+    text = Path(load_layout("legged_gym_go2").path).read_text().replace('"FL_hip_joint"', '"FL_hip_jiont"')
     bad = tmp_path / "typo.toml"
     bad.write_text(text)
-    rc = export_cli.main(["--wrap", str(MOTION), "--layout", str(bad), "--robot", "go2",
-                          "-o", str(tmp_path / "x.onnx")])
+    rc = export_cli.main(
+        ["--wrap", str(MOTION), "--layout", str(bad), "--robot", "go2", "-o", str(tmp_path / "x.onnx")]
+    )
     err = _cli_error(capsys, rc)
     assert "['FL_hip_jiont'] not in robot go2" in err and not (tmp_path / "x.onnx").exists()
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["--wrap", "nope.pt", "--layout", "legged_gym_go2"], "not found"),
-    (["--wrap", str(MOTION), "--layout", "no_such_layout"], "unknown layout"),
-    (["--wrap", str(DATA / "go2.yaml"), "--layout", "legged_gym_go2"], "neither an .onnx file nor"),
-    (["--wrap", str(MOTION), "--layout", "legged_gym_go2", "--robot", "hexapod"], "not in robot hexapod"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--wrap", "nope.pt", "--layout", "legged_gym_go2"], "not found"),
+        (["--wrap", str(MOTION), "--layout", "no_such_layout"], "unknown layout"),
+        (["--wrap", str(DATA / "go2.yaml"), "--layout", "legged_gym_go2"], "neither an .onnx file nor"),
+        (["--wrap", str(MOTION), "--layout", "legged_gym_go2", "--robot", "hexapod"], "not in robot hexapod"),
+    ],
+)
 def test_wrap_bad_input_is_one_line_and_exit_2(argv, message, tmp_path, capsys):
     rc = export_cli.main([*argv, "-o", str(tmp_path / "x.onnx")])
     assert message in _cli_error(capsys, rc)
@@ -80,11 +86,13 @@ def test_wrap_onnx_input_checks_size_and_names(tmp_path, capsys, go2):
     for width, name in ((48, "obs"), (47, "obs"), (48, "policy_obs")):
         net = torch.nn.Sequential(torch.nn.Linear(width, 32), torch.nn.ELU(), torch.nn.Linear(32, 12)).eval()
         src = tmp_path / f"src_{width}_{name}.onnx"
-        torch.onnx.export(net, (torch.zeros(1, width),), str(src), dynamo=False, input_names=[name],
-                          output_names=["actions"])
+        torch.onnx.export(
+            net, (torch.zeros(1, width),), str(src), dynamo=False, input_names=[name], output_names=["actions"]
+        )
         out = tmp_path / f"out_{width}_{name}.onnx"
-        rc = export_cli.main(["--wrap", str(src), "--layout", "isaaclab_velocity_go2", "--robot", "go2",
-                              "-o", str(out)])
+        rc = export_cli.main(
+            ["--wrap", str(src), "--layout", "isaaclab_velocity_go2", "--robot", "go2", "-o", str(out)]
+        )
         if (width, name) == (48, "obs"):
             assert rc == 0 and OnnxPolicy.load(out, go2).layout.name == "isaaclab_velocity_go2"
             capsys.readouterr()
@@ -129,6 +137,7 @@ def test_run_refuses_a_file_whose_layout_does_not_match_its_input(wrapped, tmp_p
     def to_mjlab(layout, meta):
         layout.update(mjlab)
         meta["unilegs.obs_size"] = "45"
+
     bad = _retagged(wrapped, tmp_path, to_mjlab)
     rc = run_cli.main(["--hal", "sim", "--robot", "go2", "--policy", str(bad), "--lockstep", "--duration", "1"])
     assert "does not end in obs_size 45" in _cli_error(capsys, rc, run_cli.EXIT_REFUSED)
@@ -137,6 +146,7 @@ def test_run_refuses_a_file_whose_layout_does_not_match_its_input(wrapped, tmp_p
 def test_run_refuses_a_file_naming_an_unknown_joint(wrapped, tmp_path, capsys):
     def typo(layout, meta):
         layout["joint_names"][0] = "FL_hip_jiont"
+
     bad = _retagged(wrapped, tmp_path, typo)
     rc = run_cli.main(["--hal", "sim", "--robot", "go2", "--policy", str(bad), "--lockstep", "--duration", "1"])
     assert "['FL_hip_jiont'] not in robot go2" in _cli_error(capsys, rc, run_cli.EXIT_REFUSED)
@@ -162,6 +172,7 @@ def test_loop_faults_when_the_state_lacks_base_lin_vel(wrapped, go2):
         state = state_of(*args, **kwargs)
         state.base_lin_vel = None
         return state
+
     hal.robot.state = without_velocity
     loop.run()
     hal.close()
@@ -180,8 +191,16 @@ def test_foreign_go2_policy_walks_forward_through_the_runtime(wrapped, go2):
     hal = SimHal(go2, realtime=False)
     hal.open()
     probe = VelocityProbe(hal)
-    loop = ControlLoop(hal, go2, policy, FixedCommand((0.5, 0.0, 0.0)), hal.clock, LoopConfig(duration_s=13.5),
-                       recorder=probe, log=lambda *_: None)
+    loop = ControlLoop(
+        hal,
+        go2,
+        policy,
+        FixedCommand((0.5, 0.0, 0.0)),
+        hal.clock,
+        LoopConfig(duration_s=13.5),
+        recorder=probe,
+        log=lambda *_: None,
+    )
     loop.run()
     hal.close()
     vx, vy, wz, lowest = probe.walk_means()
@@ -225,8 +244,21 @@ def test_wrapped_file_matches_the_torchscript_on_the_observations_the_runtime_as
 
 def test_unilegs_run_walks_the_wrapped_file(wrapped, capsys):
     """The README's command, in lockstep: the CLI path from file to motors, no fault."""
-    rc = run_cli.main(["--hal", "sim", "--robot", "go2", "--policy", str(wrapped), "--cmd", "0.5,0,0",
-                       "--lockstep", "--duration", "6"])
+    rc = run_cli.main(
+        [
+            "--hal",
+            "sim",
+            "--robot",
+            "go2",
+            "--policy",
+            str(wrapped),
+            "--cmd",
+            "0.5,0,0",
+            "--lockstep",
+            "--duration",
+            "6",
+        ]
+    )
     out = capsys.readouterr().out
     assert rc == run_cli.EXIT_OK, out
     assert "48 obs, layout legged_gym_go2" in out and "STAND->WALK" in out and "faults          none" in out

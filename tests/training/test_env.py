@@ -42,7 +42,7 @@ def test_shapes_and_groups(go2):
     layout = ObservationLayout(go2.num_joints)
     assert obs["policy"].shape == (8, layout.size) == (8, 225)
     assert obs["critic"].shape[0] == 8 and obs["critic"].shape[1] > layout.size
-    assert torch.equal(obs["critic"][:, :layout.size], obs["policy"])  # the critic sees the actor's input too
+    assert torch.equal(obs["critic"][:, : layout.size], obs["policy"])  # the critic sees the actor's input too
     assert env.max_episode_length == 1000 and env.decimation == 4
     o, r, d, ex = env.step(torch.zeros(8, 12))
     assert r.shape == (8,) and d.shape == (8,) and ex["time_outs"].shape == (8,)
@@ -99,15 +99,15 @@ def test_reset_fills_history_and_initial_action(go2):
     np.testing.assert_allclose(frames[:, -1, sl], np.tile(initial_action(go2), (8, 1)), atol=1e-6)
     env.step(torch.zeros(8, 12))
     frames = env.get_observations()["policy"].numpy().reshape(8, 5, -1)
-    np.testing.assert_allclose(frames[:, -1, sl], 0.0, atol=1e-6)       # newest: the action just applied
+    np.testing.assert_allclose(frames[:, -1, sl], 0.0, atol=1e-6)  # newest: the action just applied
     assert not np.allclose(frames[:, -1], frames[:, 0])
 
 
 def test_fall_by_tilt_and_height_resets(go2):
     env = LocomotionEnv(go2, small_cfg(randomization={"push": {"enabled": False}}))
     qpos = np.tile(env.home, (2, 1))
-    qpos[0, 3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]   # rolled 90 deg: up-vector z = 0 < 0.3
-    qpos[1, 2] = 0.08                                             # trunk far below 0.4 x 0.31 m
+    qpos[0, 3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]  # rolled 90 deg: up-vector z = 0 < 0.3
+    qpos[1, 2] = 0.08  # trunk far below 0.4 x 0.31 m
     env.set_state([0, 1], qpos, np.zeros((2, env.model.nv)))
     env.episode_length_buf[:] = 10
     _, _, done, ex = env.step(torch.zeros(8, 12))
@@ -157,14 +157,25 @@ def test_quat_rotate_inverse():
     for i in range(5):
         m = np.zeros(9)
         mujoco.mju_quat2Mat(m, q[i])
-        np.testing.assert_allclose(quat_rotate_inverse(q[i:i + 1], v[i:i + 1])[0], m.reshape(3, 3).T @ v[i])
+        np.testing.assert_allclose(quat_rotate_inverse(q[i : i + 1], v[i : i + 1])[0], m.reshape(3, 3).T @ v[i])
 
 
 def test_octopod_and_rough_terrain_step():
     desc = load_robot("octopod")
-    cfg = load_config("cpu", {"env": {"num_envs": 4, "nthread": 1},
-                              "terrain": {"kind": "mixed", "tile_size": 3.0, "num_levels": 3, "num_cols": 7,
-                                          "border": 1.0, "resolution": 0.1}})
+    cfg = load_config(
+        "cpu",
+        {
+            "env": {"num_envs": 4, "nthread": 1},
+            "terrain": {
+                "kind": "mixed",
+                "tile_size": 3.0,
+                "num_levels": 3,
+                "num_cols": 7,
+                "border": 1.0,
+                "resolution": 0.1,
+            },
+        },
+    )
     env = LocomotionEnv(desc, cfg)
     assert env.get_observations()["policy"].shape == (4, 5 * (9 + 3 * 24))
     for _ in range(5):

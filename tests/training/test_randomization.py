@@ -39,8 +39,11 @@ def drawn(env: LocomotionEnv) -> dict[str, np.ndarray]:
         "armature": b.expanded("dof_armature")[:, dofs].copy(),
         "com_offset": b.expanded("body_ipos")[:, r.trunk].copy(),
         "contact": b.expanded("geom_solref")[:, r.floor].copy(),
-        "actuator_strength": r.strength.copy(), "kp_scale": r.kp_scale.copy(), "kd_scale": r.kd_scale.copy(),
-        "joint_offset": r.joint_offset.copy(), "action_latency": r.action_latency.copy(),
+        "actuator_strength": r.strength.copy(),
+        "kp_scale": r.kp_scale.copy(),
+        "kd_scale": r.kd_scale.copy(),
+        "joint_offset": r.joint_offset.copy(),
+        "action_latency": r.action_latency.copy(),
         "obs_latency": r.obs_latency.copy(),
     }
 
@@ -57,15 +60,18 @@ def test_every_item_changes_the_model_per_env_within_its_range(go2):
         lo, hi = rc[name][key]
         assert d[name].min() >= lo and d[name].max() <= hi, name
     assert d["joint_damping"].max() - d["joint_damping"].min() > 1.0  # spans the 0.1 .. 2.5 N m s / rad range
-    for name, key in (("actuator_strength", ("actuator_strength", "scale")), ("kp_scale", ("pd_gains", "kp_scale")),
-                      ("kd_scale", ("pd_gains", "kd_scale"))):
+    for name, key in (
+        ("actuator_strength", ("actuator_strength", "scale")),
+        ("kp_scale", ("pd_gains", "kp_scale")),
+        ("kd_scale", ("pd_gains", "kd_scale")),
+    ):
         lo, hi = rc[key[0]][key[1]]
         assert d[name].min() >= lo and d[name].max() <= hi, name
     off = d["com_offset"] - env.model.body_ipos[env.randomizer.trunk]
     assert np.all(np.abs(off) <= np.asarray(rc["com_offset"]["max"]) + 1e-12)
     assert np.abs(d["joint_offset"]).max() <= rc["joint_offset"]["max"]
     assert set(d["action_latency"]) <= set(range(5)) and len(set(d["action_latency"])) > 2  # 0-20 ms at 200 Hz
-    assert set(d["obs_latency"]) <= set(range(3))                                            # 0-10 ms
+    assert set(d["obs_latency"]) <= set(range(3))  # 0-10 ms
     np.testing.assert_allclose(env.randomizer.damping[:, 0], d["joint_damping"][:, 0])
     # reproducible by seed, different with another seed
     same, other = drawn(LocomotionEnv(go2, cfg, seed=3)), drawn(LocomotionEnv(go2, cfg, seed=4))
@@ -79,7 +85,7 @@ def test_critic_sees_the_parameters_and_the_actor_does_not(go2):
     priv = env.randomizer.privileged()
     assert priv.shape == (N, 11 + 4 * go2.num_joints)
     critic, policy = env.get_observations()["critic"].numpy(), env.get_observations()["policy"].numpy()
-    np.testing.assert_allclose(critic[:, -priv.shape[1]:], priv.astype(np.float32))
+    np.testing.assert_allclose(critic[:, -priv.shape[1] :], priv.astype(np.float32))
     assert policy.shape[1] == env.layout.size  # the contract's observation, nothing more
 
 
@@ -88,8 +94,13 @@ def record_substeps(env: LocomotionEnv) -> list[dict]:
     seen, step = [], env.batch.step
 
     def spy(*a, **k):
-        seen.append({"ctrl": env.ctrl[:, env._aidx].copy(), "q": env.qpos[:, env._qidx].copy(),
-                     "dq": env.qvel[:, env._vidx].copy()})
+        seen.append(
+            {
+                "ctrl": env.ctrl[:, env._aidx].copy(),
+                "q": env.qpos[:, env._qidx].copy(),
+                "dq": env.qvel[:, env._vidx].copy(),
+            }
+        )
         return step(*a, **k)
 
     env.batch.step = spy
@@ -111,8 +122,9 @@ def test_action_latency_delays_the_new_target_by_the_drawn_physics_steps(go2):
     for j, s in enumerate(seen):
         for i in range(5):
             target = held[i] if j < r.action_latency[i] else new[i]
-            want = r.strength[i] * pd_torque(target, s["q"][i] + r.joint_offset[i], s["dq"][i], kp[i], kd[i],
-                                             env.torque_limit)
+            want = r.strength[i] * pd_torque(
+                target, s["q"][i] + r.joint_offset[i], s["dq"][i], kp[i], kd[i], env.torque_limit
+            )
             np.testing.assert_allclose(s["ctrl"][i], want, atol=1e-12, err_msg=f"env {i} substep {j}")
 
 
@@ -123,10 +135,10 @@ def test_observation_latency_reads_the_state_of_l_physics_steps_ago(go2):
     seen = record_substeps(env)
     obs, *_ = env.step(torch.full((3, go2.num_joints), 0.3))
     sl = env.layout.slices()["joint_pos"]
-    newest = obs["policy"].numpy()[:, -env.layout.frame_size:]
+    newest = obs["policy"].numpy()[:, -env.layout.frame_size :]
     q_now = env.qpos[:, env._qidx]
     np.testing.assert_allclose(newest[0, sl], (q_now[0] - go2.default_pose), atol=1e-6)  # L = 0: now
-    for i, lag in ((1, 1), (2, 2)):   # L physics steps ago: the state before the last L substeps
+    for i, lag in ((1, 1), (2, 2)):  # L physics steps ago: the state before the last L substeps
         q_then = seen[len(seen) - lag]["q"][i]
         np.testing.assert_allclose(newest[i, sl], q_then - go2.default_pose, atol=1e-6)
         assert np.abs(q_then - q_now[i]).max() > 1e-4

@@ -34,7 +34,10 @@ def state(**over) -> R.RewardState:
         action=np.array([[0.5, -0.5]]),
         action_prev=np.array([[0.2, 0.0]]),
         action_prev2=np.array([[0.0, 0.1]]),
-        tracking_coef=4.0, clearance_height=0.08, air_time_threshold=0.25, max_swing_time=0.5,
+        tracking_coef=4.0,
+        clearance_height=0.08,
+        air_time_threshold=0.25,
+        max_swing_time=0.5,
         power_distribution_exponent=2.0,
     )
     s.update(over)
@@ -42,21 +45,21 @@ def state(**over) -> R.RewardState:
 
 
 HAND = {
-    "lin_vel_tracking": math.exp(-4 * (0.2 ** 2 + 0.3 ** 2)),
-    "ang_vel_tracking": math.exp(-4 * 0.2 ** 2),
+    "lin_vel_tracking": math.exp(-4 * (0.2**2 + 0.3**2)),
+    "ang_vel_tracking": math.exp(-4 * 0.2**2),
     "lin_vel_z": 0.01,
     "ang_vel_xy": 0.04 + 0.01,
     "orientation": 0.01 + 0.04,
-    "joint_acc": (1.0 / 0.02) ** 2 + (2.0 / 0.02) ** 2,            # dq - dq_prev = (1, -2)
+    "joint_acc": (1.0 / 0.02) ** 2 + (2.0 / 0.02) ** 2,  # dq - dq_prev = (1, -2)
     "joint_power": 3 * 2 + 4 * 1,
-    "body_height": 0.05 ** 2,
-    "foot_clearance": (0.06 ** 2) * 0.5 + (0.02 ** 2) * 1.0,
-    "action_rate": 0.3 ** 2 + 0.5 ** 2,
+    "body_height": 0.05**2,
+    "foot_clearance": (0.06**2) * 0.5 + (0.02**2) * 1.0,
+    "action_rate": 0.3**2 + 0.5**2,
     "smoothness": (0.5 - 0.4 + 0.0) ** 2 + (-0.5 - 0.0 + 0.1) ** 2,
-    "power_distribution": np.var([6.0, -4.0]) ** 2,                # tau * dq = (6, -4), var 25, squared 625
-    "feet_air_time": 0.4 - 0.25,                                   # foot 2 touched down after 0.4 s
-    "swing_height": (0.02 / 0.08) / 2 * math.exp(-4 * (0.2 ** 2 + 0.3 ** 2)),  # foot 1 up 2 of 8 cm; x tracking
-    "stand_still": 0.0,                                            # a motion is commanded
+    "power_distribution": np.var([6.0, -4.0]) ** 2,  # tau * dq = (6, -4), var 25, squared 625
+    "feet_air_time": 0.4 - 0.25,  # foot 2 touched down after 0.4 s
+    "swing_height": (0.02 / 0.08) / 2 * math.exp(-4 * (0.2**2 + 0.3**2)),  # foot 1 up 2 of 8 cm; x tracking
+    "stand_still": 0.0,  # a motion is commanded
 }
 
 
@@ -85,9 +88,20 @@ def test_gated_extras():
 
 def test_paper_weights_in_the_config():
     scales = load_config("cpu")["rewards"]["scales"]
-    paper = {"lin_vel_tracking": 1.0, "ang_vel_tracking": 0.5, "lin_vel_z": -2.0, "ang_vel_xy": -0.05,
-             "orientation": -0.2, "joint_acc": -2.5e-7, "joint_power": -2e-5, "body_height": -1.0,
-             "foot_clearance": -0.01, "action_rate": -0.01, "smoothness": -0.01, "power_distribution": -1e-5}
+    paper = {
+        "lin_vel_tracking": 1.0,
+        "ang_vel_tracking": 0.5,
+        "lin_vel_z": -2.0,
+        "ang_vel_xy": -0.05,
+        "orientation": -0.2,
+        "joint_acc": -2.5e-7,
+        "joint_power": -2e-5,
+        "body_height": -1.0,
+        "foot_clearance": -0.01,
+        "action_rate": -0.01,
+        "smoothness": -0.01,
+        "power_distribution": -1e-5,
+    }
     for k, w in paper.items():
         assert scales[k] == w, k
 

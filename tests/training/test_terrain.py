@@ -13,19 +13,20 @@ from unilegs.training.terrain import Curriculum, build_terrain, column_types, ma
 
 def tcfg(**over):
     cfg = load_config("cpu")["terrain"]
-    cfg.update({"tile_size": 4.0, "num_levels": 3, "num_cols": 7, "border": 1.0, "resolution": 0.05,
-                "kind": "mixed", **over})
+    cfg.update(
+        {"tile_size": 4.0, "num_levels": 3, "num_cols": 7, "border": 1.0, "resolution": 0.05, "kind": "mixed", **over}
+    )
     return cfg
 
 
 def test_tiles():
     cfg, rng = tcfg(), np.random.default_rng(0)
-    n, leg = 80, 0.4                                     # 4 m tile at 0.05 m
+    n, leg = 80, 0.4  # 4 m tile at 0.05 m
     up = make_tile("slope_up", 1.0, n, cfg, leg, rng)
-    grad = np.abs(np.diff(up[n // 2, :n // 4])) / 0.05  # left ramp of the middle row
+    grad = np.abs(np.diff(up[n // 2, : n // 4])) / 0.05  # left ramp of the middle row
     np.testing.assert_allclose(grad, np.tan(np.radians(25.0)), rtol=1e-6)
     easy = make_tile("slope_up", 0.0, n, cfg, leg, rng)
-    assert np.isclose(np.abs(np.diff(easy[n // 2, :n // 4])).max() / 0.05, np.tan(np.radians(5.0)))
+    assert np.isclose(np.abs(np.diff(easy[n // 2, : n // 4])).max() / 0.05, np.tan(np.radians(5.0)))
     down = make_tile("stairs_down", 0.5, n, cfg, leg, rng)
     steps = np.unique(np.round(down[n // 2], 9))
     np.testing.assert_allclose(np.diff(steps), 0.2 * leg)  # step height 0.1 + 0.5 (0.3 - 0.1) = 0.2 x leg
@@ -33,7 +34,7 @@ def test_tiles():
     assert gaps.min() == -1.0 and gaps[n // 2, n // 2] == 0.0 and gaps[0, 0] == 0.0
     rough = make_tile("rough", 1.0, n, cfg, leg, rng)
     assert 0.05 < np.abs(rough).max() <= 0.06 and rough[n // 2, n // 2] == 0.0
-    for kind in ("slope_up", "stairs_up", "rough"):   # every tile meets its neighbours at height 0 on the border
+    for kind in ("slope_up", "stairs_up", "rough"):  # every tile meets its neighbours at height 0 on the border
         assert np.abs(make_tile(kind, 1.0, n, cfg, leg, rng)[0]).max() < 0.07
 
 
@@ -87,8 +88,12 @@ def test_curriculum_moves_down_after_a_fall_even_when_far():
     grid = build_terrain(tcfg(), 0.4, np.random.default_rng(0))
     cur = Curriculum(grid, tcfg(max_init_level=0), 3, np.random.default_rng(0))
     cur.levels[:] = [1, 1, 1]
-    cur.update(np.arange(3), walked=np.array([2.5, 2.5, 1.5]), commanded=np.array([1.0, 1.0, 2.0]),
-               fell=np.array([False, True, True]))
+    cur.update(
+        np.arange(3),
+        walked=np.array([2.5, 2.5, 1.5]),
+        commanded=np.array([1.0, 1.0, 2.0]),
+        fell=np.array([False, True, True]),
+    )
     assert list(cur.levels) == [2, 0, 0]
 
 
@@ -103,11 +108,11 @@ def test_env_curriculum_levels_go_up_and_down():
     cfg["terrain"].update({"tile_size": 4.0, "num_levels": 5, "num_cols": 7, "border": 1.0, "max_init_level": 0})
     env = LocomotionEnv(desc, cfg, seed=0)
     env.curriculum.levels[:] = 2
-    env.spawn[0, :2] = env.qpos[0, :2] - 3.0     # env 0 "walked" 4.2 m from its spawn point
+    env.spawn[0, :2] = env.qpos[0, :2] - 3.0  # env 0 "walked" 4.2 m from its spawn point
     qpos = env.qpos.copy()
     qpos[1, 3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]  # env 1 rolled 90 deg: a fall
     env.set_state([1], qpos[1:2], np.zeros((1, env.model.nv)))
-    env.episode_length_buf[0] = env.max_episode_length - 1     # env 0 times out on this step
+    env.episode_length_buf[0] = env.max_episode_length - 1  # env 0 times out on this step
     _, _, done, ex = env.step(torch.zeros(2, desc.num_joints))
     assert done.tolist() == [1.0, 1.0]
     assert list(env.curriculum.levels) == [3, 1]

@@ -34,8 +34,15 @@ def test_presets_resolve_and_round_trip():
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch 2.13 deprecates torch.jit.script; rsl_rl uses it
 def test_layernorm_model_has_a_layernorm_after_each_hidden_layer():
     obs = TensorDict({"policy": torch.zeros(3, 20)}, batch_size=[3])
-    m = LayerNormMLPModel(obs, {"actor": ["policy"]}, "actor", 4, hidden_dims=[32, 16], obs_normalization=True,
-                          distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5})
+    m = LayerNormMLPModel(
+        obs,
+        {"actor": ["policy"]},
+        "actor",
+        4,
+        hidden_dims=[32, 16],
+        obs_normalization=True,
+        distribution_cfg={"class_name": "GaussianDistribution", "init_std": 0.5},
+    )
     kinds = [type(x).__name__ for x in m.mlp]
     assert kinds == ["Linear", "LayerNorm", "ELU", "Linear", "LayerNorm", "ELU", "Linear"]
     assert m(obs).shape == (3, 4)
@@ -113,8 +120,12 @@ def test_plot(run_dir, tmp_path):
     out = tmp_path / "curves.png"
     # metrics/* are logged every iteration; Train/mean_reward (the default) only once an episode has ended, which a
     # 3-iteration run of a standing policy may never see
-    assert train_main(["plot", "--runs", str(run_dir), "--out", str(out), "--smooth", "1",
-                       "--tag", "metrics/tracking_ratio"]) == 0
+    assert (
+        train_main(
+            ["plot", "--runs", str(run_dir), "--out", str(out), "--smooth", "1", "--tag", "metrics/tracking_ratio"]
+        )
+        == 0
+    )
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 1000
     assert (tmp_path / "curves.csv").read_text().startswith("run,iteration,value\ngo2,")
