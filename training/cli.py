@@ -47,8 +47,10 @@ def _train_parser() -> argparse.ArgumentParser:
     pk = sub.add_parser("pack", help="copy a run's newest teacher (actor + config only) to a small folder")
     pk.add_argument("--run", required=True, help="run directory with model_*.pt and config.toml")
     pk.add_argument("--out", required=True, help="destination folder, e.g. models/teachers/go2")
-    pl = sub.add_parser("plot", help="plot the training curves of runs (the paper's Fig. 2)")
-    pl.add_argument("--runs", nargs="+", required=True, help="run directories (one curve each)")
+    pl = sub.add_parser("plot", help="plot training curves of runs (the paper's Fig. 2) or evaluations per terrain")
+    src = pl.add_mutually_exclusive_group(required=True)
+    src.add_argument("--runs", nargs="+", help="run directories (one curve each)")
+    src.add_argument("--evals", nargs="+", help="unilegs-eval teacher --json files (tracking and falls, one bar each)")
     pl.add_argument("--out", default="runs/teacher_curves.png")
     pl.add_argument("--tag", default="Train/mean_reward", help="TensorBoard scalar to plot")
     pl.add_argument("--smooth", type=int, default=10, help="moving-average window (iterations)")
@@ -88,9 +90,16 @@ def train_main(argv: list[str] | None = None) -> int:
         from unilegs.training import distill_cli
 
         return distill_cli.collect_main(args) if args.cmd == "collect" else distill_cli.student_main(args)
-    from unilegs.training.plot import plot_runs
+    from unilegs.training.plot import plot_evaluations, plot_runs
 
-    out = plot_runs(args.runs, args.out, args.tag, args.smooth)
+    try:
+        if args.evals:
+            print(f"unilegs-train plot: wrote {plot_evaluations(args.evals, args.out)}")
+            return 0
+        out = plot_runs(args.runs, args.out, args.tag, args.smooth)
+    except (OSError, ValueError, KeyError) as e:  # a missing or foreign file
+        print(f"unilegs-train plot: {e}", file=sys.stderr)
+        return 2
     print(f"unilegs-train plot: wrote {out} and {Path(out).with_suffix('.csv')}")
     return 0
 

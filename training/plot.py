@@ -1,8 +1,9 @@
 """Plots with matplotlib (Agg, headless): the teachers' training curves (the paper's Fig. 2), Table III's normalized
 rewards as grouped bars, and a teacher's evaluation per terrain.
 
-Curves are read from the TensorBoard event files that rsl_rl writes (``Train/mean_reward`` by default); a CSV of the
-plotted points is written beside every curve plot.
+Evaluations (``unilegs-eval teacher --json``) are plotted as tracking and fall rate per file, each labelled by its
+terrain, difficulty, latency and dynamics. Curves are read from the TensorBoard event files that rsl_rl writes
+(``Train/mean_reward`` by default); a CSV of the plotted points is written beside every curve plot.
 """
 
 from __future__ import annotations
@@ -97,3 +98,23 @@ def grouped_bars(
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=8)
     return _save(fig, out)
+
+
+def evaluation_label(res: dict, name: str) -> str:
+    """``name: mixed/medium +20ms menagerie-like`` from an evaluation's own fields."""
+    terrain = res.get("terrain", "flat")
+    where = terrain if terrain == "flat" else f"{terrain}/{res.get('difficulty', 'medium')}"
+    extra = f" +{res['latency_ms']:g}ms" if res.get("latency_ms") else ""
+    extra += f" {res['dynamics']}" if res.get("dynamics", "nominal") != "nominal" else ""
+    return f"{name}: {where}{extra}"
+
+
+def plot_evaluations(paths: list[str | Path], out: str | Path) -> Path:
+    """Grouped bars of lin-vel tracking and fall rate, one group per evaluation JSON (the per-terrain figure)."""
+    import json
+
+    rows = {}
+    for p in paths:
+        res = json.loads(Path(p).read_text())
+        rows[evaluation_label(res, Path(p).parent.name)] = {"tracking": res["tracking"], "fall rate": res["fall_rate"]}
+    return grouped_bars(rows, out, "fraction", "Teacher evaluation per terrain, latency and dynamics")

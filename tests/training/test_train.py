@@ -116,6 +116,37 @@ def test_eval_cli(run_dir, capsys, monkeypatch):
     assert "teacher checkpoint not found" in capsys.readouterr().err
 
 
+def test_plot_evaluations_per_terrain(tmp_path, capsys):
+    import json
+
+    from unilegs.training.plot import evaluation_label
+
+    files = []
+    for name, res in (
+        ("flat", {"terrain": "flat", "tracking": 0.9, "fall_rate": 0.0}),
+        (
+            "mixed",
+            {
+                "terrain": "mixed",
+                "difficulty": "hard",
+                "latency_ms": 20.0,
+                "dynamics": "menagerie-like",
+                "tracking": 0.6,
+                "fall_rate": 0.25,
+            },
+        ),
+    ):
+        (tmp_path / name).mkdir()
+        files.append(tmp_path / name / "eval.json")
+        files[-1].write_text(json.dumps(res))
+    assert evaluation_label(json.loads(files[1].read_text()), "t") == "t: mixed/hard +20ms menagerie-like"
+    out = tmp_path / "evals.png"
+    assert train_main(["plot", "--evals", *map(str, files), "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert train_main(["plot", "--evals", str(tmp_path / "missing.json"), "--out", str(out)]) == 2
+    assert "missing.json" in capsys.readouterr().err
+
+
 def test_plot(run_dir, tmp_path):
     out = tmp_path / "curves.png"
     # metrics/* are logged every iteration; Train/mean_reward (the default) only once an episode has ended, which a
