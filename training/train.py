@@ -11,6 +11,7 @@ import contextlib
 import io
 import itertools
 import os
+import pickle
 import re
 import statistics
 import time
@@ -27,6 +28,7 @@ from unilegs.training.env import LocomotionEnv
 from unilegs.training.models import init_action_mean
 from unilegs.training.presets import load_config, read_config, runner_config, save_config, validate
 from unilegs.training.stance import standing_action
+from unilegs.training.students import is_unsafe_pickle, load_error_line, unsafe_pickle_reason
 
 
 class TimeBudgetReached(Exception):
@@ -170,7 +172,11 @@ def train(
         runner.current_learning_iteration += 1  # rsl_rl stores the last finished iteration; continue after it
         print(f"resumed from {ckpt} (iteration {runner.current_learning_iteration})")
     if init is not None and not resume:
-        state = torch.load(init, map_location="cpu", weights_only=True)
+        try:
+            state = torch.load(init, map_location="cpu", weights_only=True)
+        except pickle.UnpicklingError as e:  # junk, or objects that could run code: refused in one line
+            why = unsafe_pickle_reason(e) if is_unsafe_pickle(e) else load_error_line(e)
+            raise ValueError(f"--init {init}: not a readable teacher checkpoint ({why})") from e
         if not isinstance(state, dict) or "actor_state_dict" not in state:
             raise ValueError(f"--init {init}: not a teacher checkpoint (no actor_state_dict)")
         try:

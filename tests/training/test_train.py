@@ -190,3 +190,13 @@ def test_teacher_exports_to_onnx_and_the_runtime_loads_it(run_dir, tmp_path):
     obs = np.random.default_rng(1).normal(size=(3, policy.obs_size)).astype(np.float32)
     for x in obs:
         np.testing.assert_allclose(policy(x), act(x[None])[0], atol=1e-5)
+
+
+def test_init_refuses_a_file_that_is_no_teacher_checkpoint(tmp_path, capsys):
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"[env]\nnum_envs = 4\n")
+    argv = ["teacher", "--robot", "go2", "--terrain", "flat", "--envs", "4", "--iterations", "1"]
+    assert train_main([*argv, "--init", str(junk), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "not a readable teacher checkpoint" in err and "Traceback" not in err and len(err.splitlines()) == 1
+    assert not list((tmp_path / "run").glob("model_*.pt"))
