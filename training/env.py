@@ -164,18 +164,20 @@ class LocomotionEnv(VecEnv):
         held = self.prev_targets  # what the motors track until the latency has passed
         self.prev_targets = targets
         kp, kd, lim, strength = self.kp * r.kp_scale, self.kd * r.kd_scale, self.torque_limit, r.strength
-        late = r.action_latency[:, None]
-        self._readings[0] = self._readings[self.decimation]
+        late = r.action_latency[:, None] if r.action_latency.any() else None  # decided once per policy step
+        record = bool(r.obs_latency.any())
+        if record:
+            self._readings[0] = self._readings[self.decimation]
         for j in range(self.decimation):
-            target_j = targets if not late.any() else np.where(late > j, held, targets)
-            q = self.qpos[:, self._qidx] + r.joint_offset
+            target_j = targets if late is None else np.where(late > j, held, targets)
+            q = q_meas if j == 0 else self.qpos[:, self._qidx] + r.joint_offset
             tau = strength * pd_torque(target_j, q, self.qvel[:, self._vidx], kp, kd, lim)
             self.ctrl[:, self._aidx] = tau
             try:
                 self.batch.step()
             except mujoco.batch.SimulationError as e:  # those sims kept their state: end their episodes
                 self._unstable[e.ids] = True
-            if r.obs_latency.any() and j + 1 < self.decimation:  # the last substep's are read after resets
+            if record and j + 1 < self.decimation:  # the last substep's are read after resets
                 self._readings[j + 1] = self._raw_readings()
         self.tau = tau
         action_prev2, action_prev = self.action_prev, self.action
