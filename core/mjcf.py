@@ -29,6 +29,12 @@ import numpy as np
 from unilegs.robot import DescriptionError, LegSpec, RobotDescription
 
 FLOOR_FRICTION = (1.0, 0.005, 0.0001)
+# The ground's contact time constant, in physics steps: 2 is the stiffest MuJoCo integrates stably (its own floor).
+# At MuJoCo's default 0.02 s (4 steps at 200 Hz) a walking robot's feet sank 1.5-3 cm, deeper than a 2.2 cm foot
+# sphere; on a height field the sphere then met the side faces of its prisms, got contact normals pointing sideways
+# and sank through the ground: the flat Go2 teacher fell on every height-field tile, flat ones included
+# (tests/training/test_terrain_contact.py). At 2 steps the feet stay above their centre.
+FLOOR_TIMECONST_STEPS = 2
 
 
 @dataclass(frozen=True)
@@ -54,7 +60,8 @@ def _capsule_inertia(mass: float, length: float, radius: float) -> list[float]:
 
 def _add_floor(spec: mujoco.MjSpec, terrain: HeightField | None) -> None:
     world = spec.worldbody
-    common = dict(contype=1, conaffinity=0, condim=3, friction=FLOOR_FRICTION, priority=1)
+    solref = [FLOOR_TIMECONST_STEPS * spec.option.timestep, 1.0]
+    common = dict(contype=1, conaffinity=0, condim=3, friction=FLOOR_FRICTION, priority=1, solref=solref)
     if terrain is None:
         world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[0, 0, 0.05], **common)
         return

@@ -48,9 +48,11 @@ from unilegs.robot import RobotDescription
 from unilegs.training.commands import CommandSampler
 from unilegs.training.randomization import DomainRandomizer
 from unilegs.training.rewards import RewardFunction, RewardState, reward_params
+from unilegs.training.sim import Simulator, make_simulator
 from unilegs.training.terrain import Curriculum, build_terrain
 
 LIN_VEL_SCALE = 2.0  # critic: body linear velocity scale (legged_gym's)
+SPAWN_CLEARANCE = 0.01  # m between the lowest foot and the ground at a reset
 
 
 def quat_rotate_inverse(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -87,7 +89,7 @@ class LocomotionEnv(VecEnv):
         # ---- model and batch ---------------------------------------------------------------------------------------
         self.terrain = build_terrain(cfg["terrain"], desc.leg_length, self.rng)
         self.model = build_model(desc, self.terrain.field, knee_collision=bool(env_cfg["knee_collision"]))
-        self.batch = mujoco.batch.Batch(self.model, self.num_envs, nthread=int(env_cfg["nthread"]))
+        self.batch: Simulator = make_simulator(self.model, self.num_envs, env_cfg)  # [env] engine / device / nthread
         m = self.model
         self.binding = b = RobotBinding.of(m, desc)
         self._qidx, self._vidx, self._aidx = as_index(b.qpos), as_index(b.dof), as_index(b.actuator)
@@ -401,7 +403,7 @@ class LocomotionEnv(VecEnv):
         self.spawn[ids] = spawn
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
         qpos = np.tile(self.home, (k, 1))
-        qpos[:, :3] = spawn + [0.0, 0.0, self.desc.base_height + 0.02]
+        qpos[:, :3] = spawn + [0.0, 0.0, self.desc.base_height]  # height: _drop_onto_ground
         yaw = self.rng.uniform(-self.init_yaw, self.init_yaw, size=k)
         qpos[:, 3:7] = np.column_stack([np.cos(yaw / 2), np.zeros(k), np.zeros(k), np.sin(yaw / 2)])
         noise = self.rng.uniform(-self.init_joint_noise, self.init_joint_noise, size=(k, self.num_actions))
@@ -411,7 +413,7 @@ class LocomotionEnv(VecEnv):
         qvel[:, :6] = self.rng.uniform(-self.init_base_vel, self.init_base_vel, size=(k, 6))
         self.qpos[ids] = qpos
         self.qvel[ids] = qvel
-        self.batch.forward(ids)
+        self._drop_onto_ground(ids)
         self.commands.resample(ids)
         self.action[ids] = self.init_action
         self.action_prev[ids] = self.init_action
@@ -421,6 +423,20 @@ class LocomotionEnv(VecEnv):
         self.last_contact[ids] = False
         self.foot_pos_prev[ids] = self.site_xpos[ids][:, self._feet]
         self.episode_length_buf[torch.from_numpy(ids)] = 0
+
+    def _drop_onto_ground(self, ids: np.ndarray) -> None:
+        """Raise or lower new episodes' trunks so the lowest foot starts ``SPAWN_CLEARANCE`` above the ground under it.
+
+        Why not the description's stand height: it is measured under load (legs sag), the reset pose is not, and with
+        joint noise ANYmal's and Aliengo's feet started 1-3 cm inside the ground. On a plane MuJoCo pushes them out;
+        in a height field a foot that starts below the surface meets its prisms' side faces and stays trapped.
+        """
+        self.batch.forward(ids)
+        feet = self.site_xpos[ids][:, self._feet]  # (k, feet, 3)
+        ground = 0.0 if self.terrain.field is None else self.terrain.height_at(feet[..., 0], feet[..., 1])
+        gap = (feet[..., 2] - self.foot_radius - ground).min(axis=1)
+        self.qpos[ids, 2] = self.qpos[ids, 2] + SPAWN_CLEARANCE - gap
+        self.batch.forward(ids)
 
     def _log(self, terms: np.ndarray, rs: RewardState, terminated: np.ndarray) -> dict:
         """Per-step means, averaged by rsl_rl's logger over an iteration: reward/<term>, metrics/*, terrain/*."""

@@ -107,6 +107,9 @@ def test_fall_by_tilt_and_height_resets(go2):
     env = LocomotionEnv(go2, small_cfg(randomization={"push": {"enabled": False}}))
     qpos = np.tile(env.home, (2, 1))
     qpos[0, 3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]  # rolled 90 deg: up-vector z = 0 < 0.3
+    fold = go2.default_pose.copy()  # legs folded up (thighs back, calves in): the trunk lies on the ground
+    fold[1::3], fold[2::3] = go2.joint_upper[1::3] - 0.1, go2.joint_lower[2::3] + 0.1
+    qpos[1, env._qidx] = fold
     qpos[1, 2] = 0.08  # trunk far below 0.4 x 0.31 m
     env.set_state([0, 1], qpos, np.zeros((2, env.model.nv)))
     env.episode_length_buf[:] = 10
