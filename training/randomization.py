@@ -12,7 +12,8 @@ from their nominal gains, encoders are calibrated to a few hundredths of a radia
 joint damping, armature and frictionloss as absolute ranges, kp / kd scale and motor strength per joint, trunk CoM
 offset, encoder (default joint) offset, action latency and observation latency in physics steps per env.
 
-Every item has ``enabled`` and uniform ranges in the ``[randomization]`` config table (see configs/training/base.toml);
+Every item has ``enabled`` and ranges in the ``[randomization]`` config table (see configs/training/base.toml), uniform
+unless the item says ``distribution = "log_uniform"``;
 ``privileged()`` hands the drawn values to the critic (asymmetric critic: the actor never sees them).
 """
 
@@ -23,6 +24,9 @@ import mujoco.batch
 import numpy as np
 
 from unilegs.robot import RobotDescription
+
+
+DISTRIBUTIONS = ("uniform", "log_uniform")
 
 
 def _on(cfg: dict, key: str) -> bool:
@@ -42,6 +46,14 @@ class DomainRandomizer:
         dofs: np.ndarray | slice | None = None,
     ) -> None:
         self.cfg, self.batch, self.rng, self.dt = cfg, batch, rng, control_dt
+        for item, value in cfg.items():
+            how = value.get("distribution", "uniform") if isinstance(value, dict) else "uniform"
+            if how not in DISTRIBUTIONS:
+                raise ValueError(
+                    f"[randomization.{item}] distribution = {how!r}: choose one of {', '.join(DISTRIBUTIONS)}"
+                )
+            if how == "log_uniform" and min(value["range"]) <= 0:
+                raise ValueError(f"[randomization.{item}] a log_uniform range must be positive, got {value['range']}")
         model = batch.model
         n, nsim = desc.num_joints, batch.nsim
         self.floor = model.geom("floor").id
@@ -83,9 +95,12 @@ class DomainRandomizer:
             self._solref = batch.expand("geom_solref")
 
     def _draw(self, item: str, key: str, size: int | tuple[int, ...]) -> np.ndarray:
-        """Uniform draws in the config's ``[randomization.<item>] <key> = [lo, hi]``."""
-        lo, hi = self.cfg[item][key]
-        return self.rng.uniform(float(lo), float(hi), size=size)
+        """Draws in the config's ``[randomization.<item>] <key> = [lo, hi]``: uniform, or log-uniform where the item
+        says ``distribution = "log_uniform"`` (a range spanning orders of magnitude: as many draws per factor)."""
+        lo, hi = (float(v) for v in self.cfg[item][key])
+        if self.cfg[item].get("distribution", "uniform") == "log_uniform":
+            return np.exp(self.rng.uniform(np.log(lo), np.log(hi), size=size))
+        return self.rng.uniform(lo, hi, size=size)
 
     def _latency_steps(self, item: str, k: int) -> np.ndarray:
         """Per-env latency of ``item`` in whole physics steps, uniform over the steps inside ``range_ms``."""

@@ -80,6 +80,20 @@ def test_every_item_changes_the_model_per_env_within_its_range(go2):
     assert any(not np.array_equal(other[name], d[name]) for name in d)
 
 
+def test_joint_damping_is_log_uniform_and_bad_distributions_are_refused(go2):
+    cfg = load_config("cpu", {"env": {"num_envs": 256, "nthread": 1}, "terrain": {"kind": "flat"}})
+    damping = drawn(LocomotionEnv(go2, cfg, seed=5))["joint_damping"]
+    lo, hi = cfg["randomization"]["joint_damping"]["range"]
+    # log-uniform: half the draws below the geometric mean (0.5); uniform would put 17 % there
+    assert 0.45 < np.mean(damping < np.sqrt(lo * hi)) < 0.55
+    cfg["randomization"]["joint_damping"]["distribution"] = "gaussian"
+    with pytest.raises(ValueError, match="choose one of uniform, log_uniform"):
+        LocomotionEnv(go2, cfg, seed=5)
+    cfg["randomization"]["joint_damping"].update(distribution="log_uniform", range=[0.0, 2.5])
+    with pytest.raises(ValueError, match="must be positive"):
+        LocomotionEnv(go2, cfg, seed=5)
+
+
 def test_critic_sees_the_parameters_and_the_actor_does_not(go2):
     env = LocomotionEnv(go2, cfg_flat(), seed=0)
     priv = env.randomizer.privileged()
