@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The robust-teacher recipe, stage 2: fine-tune a flat-ground teacher on the mixed terrain with every sim-to-real
+# randomisation item on (the cpu preset's defaults), pack it, and evaluate it the three ways the teachers issue scores:
+# flat, mixed at medium difficulty, and flat with 20 ms latency and menagerie-like joint dynamics.
+# usage: bash scripts/robust_teacher.sh ROBOT FLAT_CHECKPOINT MINUTES [OUT_NAME]
+#   e.g. bash scripts/robust_teacher.sh go2 models/teachers/go2/model_799.pt 49      (-> models/teachers/go2-robust)
+# Stage 1 is the flat teacher itself: unilegs-train teacher --robot R --preset cpu --terrain flat --iterations 800.
+# MINUTES is the fine-tune's training-time budget; add the flat teacher's minutes for the recipe's total.
+set -euo pipefail
+robot=$1 flat=$2 minutes=$3 name=${4:-$1-robust}
+run=runs/teacher/$name out=models/teachers/$name
+mkdir -p runs/teacher
+if [ -d "$run" ] && ls "$run"/model_*.pt >/dev/null 2>&1; then
+  unilegs-train teacher --robot "$robot" --resume --iterations 100000 --max-minutes "$minutes" --out "$run" \
+    2>&1 | tee -a "$run.log"
+else
+  unilegs-train teacher --robot "$robot" --preset cpu --iterations 100000 --max-minutes "$minutes" --init "$flat" \
+    --out "$run" 2>&1 | tee "$run.log"
+fi
+unilegs-train pack --run "$run" --out "$out"
+cp "$run.log" "$out/train.log"
+ckpt=$(ls "$out"/model_*.pt)
+unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --json "$out/eval_flat.json"
+unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --terrain mixed --difficulty medium \
+  --json "$out/eval_mixed_medium.json"
+unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --latency-ms 20 --dynamics menagerie-like \
+  --json "$out/eval_lat20_menagerie.json"
