@@ -142,6 +142,8 @@ class LocomotionEnv(VecEnv):
         self.last_contact = np.zeros((N, nf), dtype=bool)
         self.foot_pos_prev = np.zeros((N, nf, 3))
         self.spawn = np.zeros((N, 3))
+        self.episode_progress = np.zeros(N)  # m walked along the commands this episode (the curriculum's measure)
+        self.episode_commanded = np.zeros(N)  # m of commanded path this episode
         self._unstable = np.zeros(N, dtype=bool)
         self.extras: dict = {}
         self._reset_envs(np.arange(N), initial=True)
@@ -223,6 +225,11 @@ class LocomotionEnv(VecEnv):
             **self._reward_params,
         )
         reward, terms = self.reward_fn(rs)
+        cmd_xy = self.commands.commands[:, :2]
+        speed = np.linalg.norm(cmd_xy, axis=1)
+        along = np.sum(st["lin_vel"][:, :2] * cmd_xy, axis=1) / np.maximum(speed, 1e-9)
+        self.episode_progress += np.where(speed > 0, along, 0.0) * self.dt
+        self.episode_commanded += speed * self.dt
         self.dq_prev = st["dq"]
 
         finite = np.isfinite(self.qpos).all(axis=1) & np.isfinite(self.qvel).all(axis=1)
@@ -394,9 +401,9 @@ class LocomotionEnv(VecEnv):
         """New episodes for ``ids``: curriculum step, parameters, pose on the spawn tile, command, buffers."""
         k = len(ids)
         if self.curriculum.enabled and not initial:
-            walked = np.linalg.norm(self.qpos[ids, :2] - self.spawn[ids, :2], axis=1)
-            commanded = np.linalg.norm(self.commands.commands[ids, :2], axis=1) * self.episode_length_s
-            self.curriculum.update(ids, walked, commanded, fell)
+            self.curriculum.update(ids, self.episode_progress[ids], self.episode_commanded[ids], fell)
+        self.episode_progress[ids] = 0.0
+        self.episode_commanded[ids] = 0.0
         if initial or self.randomizer.resample_on_reset:
             self.randomizer.sample(ids)
         spawn = self.curriculum.spawn(ids)

@@ -178,17 +178,26 @@ class Curriculum:
         self.levels = rng.integers(0, top + 1, size=num_envs) if grid.field is not None else np.zeros(num_envs, int)
         self.cols = np.arange(num_envs) % grid.num_cols
         self.jitter = float(cfg["spawn_jitter"])
+        self.up_ratio, self.down_ratio = float(cfg["curriculum_up"]), float(cfg["curriculum_down"])
+        self.min_path = float(cfg["curriculum_min_path"])
 
     def update(
         self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray, fell: np.ndarray | None = None
     ) -> None:
-        """Move ``ids`` up one level after walking past half a tile, down after a fall or after walking less than
-        half the commanded distance."""
+        """Move ``ids`` up one level after an episode that walked at least ``curriculum_up`` x its commanded path
+        without falling, down after a fall or after walking less than ``curriculum_down`` x it; episodes commanded
+        less than ``curriculum_min_path`` (standing) move only down, by a fall.
+
+        ``walked``: the episode's progress along its commands (velocity along each command, integrated);
+        ``commanded``: the commanded path length. Why not legged_gym's distance from the spawn point: commands change
+        direction every 4-8 s, so an episode that tracked every command well can end near where it started.
+        """
         if not self.enabled or len(ids) == 0:
             return
         fell = np.zeros(len(ids), dtype=bool) if fell is None else np.asarray(fell, dtype=bool)
-        up = (walked > self.grid.tile_size / 2) & ~fell
-        down = ((walked < 0.5 * commanded) | fell) & ~up
+        asked = commanded >= self.min_path
+        up = asked & (walked >= self.up_ratio * commanded) & ~fell
+        down = (fell | (asked & (walked < self.down_ratio * commanded))) & ~up
         lv = self.levels[ids] + up.astype(int) - down.astype(int)
         top = lv >= self.grid.num_levels
         lv[top] = self.rng.integers(0, self.grid.num_levels, size=int(top.sum()))

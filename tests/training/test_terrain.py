@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from unilegs.mjcf import build_model
 from unilegs.robot import load_robot
@@ -72,9 +73,13 @@ def test_curriculum_rule():
     assert np.all(cur.levels == 0)
     ids = np.arange(4)
     cur.levels[:] = [1, 1, 1, 2]
-    # walked: far (up), too little for the command (down), in between (stay), far from the top level (random)
-    cur.update(ids, walked=np.array([2.5, 0.5, 1.5, 3.0]), commanded=np.array([1.0, 10.0, 2.0, 10.0]))
+    # progress along the commands: >= 0.7 x the path (up), < 0.4 x (down), in between (stay), up from the top (random)
+    cur.update(ids, walked=np.array([4.0, 1.0, 3.0, 9.0]), commanded=np.array([5.0, 5.0, 5.0, 10.0]))
     assert list(cur.levels[:3]) == [2, 0, 1] and 0 <= cur.levels[3] < 3
+    # a standing episode (commanded path < 1.5 m) moves neither way, however little it walked
+    cur.levels[:] = [1, 1, 1, 1]
+    cur.update(ids, walked=np.array([0.0, 1.2, -0.3, 0.0]), commanded=np.array([0.0, 1.2, 1.0, 1.4]))
+    assert list(cur.levels) == [1, 1, 1, 1]
     sp = cur.spawn(ids)
     assert sp.shape == (4, 3) and np.all(np.abs(sp[:, :2] - grid.centers[cur.levels, cur.cols]) <= 0.5 + 1e-9)
 
@@ -90,15 +95,15 @@ def test_curriculum_moves_down_after_a_fall_even_when_far():
     cur.levels[:] = [1, 1, 1]
     cur.update(
         np.arange(3),
-        walked=np.array([2.5, 2.5, 1.5]),
-        commanded=np.array([1.0, 1.0, 2.0]),
-        fell=np.array([False, True, True]),
+        walked=np.array([4.0, 4.0, 0.0]),
+        commanded=np.array([5.0, 5.0, 0.0]),
+        fell=np.array([False, True, True]),  # a fall moves down even after walking well, and when standing
     )
     assert list(cur.levels) == [2, 0, 0]
 
 
 def test_env_curriculum_levels_go_up_and_down():
-    """Through the env: a reset after walking far moves an env up, a fall moves it down (and the level is logged)."""
+    """Through the env: a reset after walking its commands moves an env up, a fall moves it down (level logged)."""
     import torch
 
     from unilegs.training.env import LocomotionEnv
@@ -108,7 +113,7 @@ def test_env_curriculum_levels_go_up_and_down():
     cfg["terrain"].update({"tile_size": 4.0, "num_levels": 5, "num_cols": 7, "border": 1.0, "max_init_level": 0})
     env = LocomotionEnv(desc, cfg, seed=0)
     env.curriculum.levels[:] = 2
-    env.spawn[0, :2] = env.qpos[0, :2] - 3.0  # env 0 "walked" 4.2 m from its spawn point
+    env.episode_progress[0], env.episode_commanded[0] = 5.0, 6.0  # env 0 walked 5 of its 6 commanded metres
     qpos = env.qpos.copy()
     qpos[1, 3:7] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0, 0]  # env 1 rolled 90 deg: a fall
     env.set_state([1], qpos[1:2], np.zeros((1, env.model.nv)))
@@ -117,6 +122,29 @@ def test_env_curriculum_levels_go_up_and_down():
     assert done.tolist() == [1.0, 1.0]
     assert list(env.curriculum.levels) == [3, 1]
     assert float(ex["log"]["terrain/level"]) == 2.0  # logged before the resets of this step
+    assert env.episode_progress.tolist() == [0.0, 0.0] and env.episode_commanded.tolist() == [0.0, 0.0]
+
+
+def test_env_measures_progress_along_the_commands():
+    import torch
+
+    from unilegs.training.env import LocomotionEnv
+
+    desc = load_robot("go2")
+    cfg = load_config("cpu", {"env": {"num_envs": 2, "nthread": 1}, "terrain": {"kind": "flat"}})
+    env = LocomotionEnv(desc, cfg, seed=0)
+    env.set_commands(np.arange(2), np.array([[0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]))
+    qvel = np.zeros((2, env.model.nv))
+    qvel[:, 0:2] = [0.3, 0.4]  # heading 0: body x = world x
+    qpos = np.tile(env.home, (2, 1))
+    qpos[:, :3] = env.qpos[:, :3]
+    env.set_state(np.arange(2), qpos, qvel)
+    env.step(torch.from_numpy(np.tile(env.init_action, (2, 1)).astype(np.float32)))
+    vx = env.last_state["lin_vel"][0, 0]
+    assert env.episode_progress[0] == pytest.approx(vx * env.dt) and env.episode_commanded[0] == pytest.approx(
+        0.5 * env.dt
+    )
+    assert env.episode_progress[1] == 0.0 and env.episode_commanded[1] == 0.0  # no command: no progress counted
 
 
 def test_fixed_difficulty_tiles_match_the_stated_sizes():
