@@ -1,7 +1,7 @@
 """Training throughput: physics-only, env-only and end-to-end PPO env-steps/s, per robot.
 
     python benchmarks/bench_training.py [--robots go2 octopod] [--terrain flat] [--iterations 10] [--envs 256]
-                                        [--repeats 3] [--epochs E --minibatches M]
+                                        [--repeats 3] [--epochs E --minibatches M] [--engine warp [--device cuda]]
 
 * physics-only: the env's own ``mujoco.batch.Batch`` stepped ``decimation`` physics steps per env step with fixed
   controls (no PD, no observations, no rewards): the ceiling for this model and thread count;
@@ -9,6 +9,8 @@
   PD every physics step, rewards, resets and observations included;
 * end-to-end: rsl-rl-lib ``OnPolicyRunner.learn`` with the cpu preset (rollout + GAE + PPO update), env-steps per
   wall-clock second over whole iterations.
+
+``--engine warp`` measures the same rows on MuJoCo Warp (``--device cuda``: simulation and PPO on the GPU).
 
 All rates count policy-rate env steps (50 Hz); physics steps are 4x that. Each row is measured ``--repeats`` times,
 interleaved (physics, env, PPO, physics, ...), and the medians are printed with ``e2e / physics``: the end-to-end
@@ -87,17 +89,20 @@ def main() -> None:
     p.add_argument("--preset", default="cpu")
     p.add_argument("--epochs", type=int, default=None, help="PPO epochs (default: the preset's)")
     p.add_argument("--minibatches", type=int, default=None, help="PPO mini-batches (default: the preset's)")
+    p.add_argument("--engine", default="batch", choices=("batch", "warp"))
+    p.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
     args = p.parse_args()
-    over: dict = {"terrain": {"kind": args.terrain}}
+    over: dict = {"terrain": {"kind": args.terrain}, "env": {"engine": args.engine, "device": args.device}}
     if args.envs:
-        over["env"] = {"num_envs": args.envs}
+        over["env"]["num_envs"] = args.envs
     alg = {k: v for k, v in (("num_learning_epochs", args.epochs), ("num_mini_batches", args.minibatches)) if v}
     if alg:
         over["algorithm"] = alg
     cfg = load_config(args.preset, over)
     a = cfg["algorithm"]
     print(
-        f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, preset {args.preset}, "
+        f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, engine {args.engine} on {args.device}, "
+        f"preset {args.preset}, "
         f"terrain {args.terrain}, envs {cfg['env']['num_envs']}, {cfg['actor']['hidden_dims']} nets, PPO "
         f"{a['num_learning_epochs']} epochs x {a['num_mini_batches']} mini-batches, {args.iterations} iterations, "
         f"medians of {args.repeats}"

@@ -4,6 +4,7 @@ Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``dis
 
     unilegs-train teacher --robot a1 [--preset cpu|paper] [--iterations N] [--max-minutes M] [--resume]
                           [--terrain flat|mixed|TILE] [--out DIR] [--seed S] [--envs N]
+                          [--engine batch|warp] [--device cpu|cuda]
     unilegs-train plot --runs DIR [DIR ...] [--out PNG] [--tag Train/mean_reward]
     unilegs-eval teacher --robot a1 --checkpoint PATH [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard]
                          [--latency-ms MS] [--dynamics nominal|menagerie-like] [--episodes N] [--seed S] [--json PATH]
@@ -19,6 +20,7 @@ from pathlib import Path
 
 from unilegs.checks import OneLineParser
 from unilegs.robot import available_robots
+from unilegs.training.sim import DEVICES, ENGINES
 from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 
 
@@ -35,6 +37,8 @@ def _train_parser() -> argparse.ArgumentParser:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--envs", type=int, default=None, help="number of parallel envs (default: the preset's)")
     t.add_argument("--init", default=None, help="start the actor from this teacher checkpoint (same robot)")
+    t.add_argument("--engine", choices=ENGINES, default=None, help="simulator (default: the preset's, batch)")
+    t.add_argument("--device", choices=DEVICES, default=None, help="warp's and PPO's device (default: cpu)")
     t.add_argument(
         "--max-minutes",
         type=float,
@@ -62,7 +66,8 @@ def train_main(argv: list[str] | None = None) -> int:
     if args.cmd == "teacher":
         from unilegs.training.train import train
 
-        over = {"env": {"num_envs": args.envs}} if args.envs else None
+        env = {k: v for k, v in (("num_envs", args.envs), ("engine", args.engine), ("device", args.device)) if v}
+        over = {"env": env} if env else None
         try:
             run = train(
                 args.robot,

@@ -19,11 +19,10 @@ unless the item says ``distribution = "log_uniform"``;
 
 from __future__ import annotations
 
-import mujoco
-import mujoco.batch
 import numpy as np
 
 from unilegs.robot import RobotDescription
+from unilegs.training.sim import Simulator
 
 
 DISTRIBUTIONS = ("uniform", "log_uniform")
@@ -39,7 +38,7 @@ class DomainRandomizer:
     def __init__(
         self,
         cfg: dict,
-        batch: mujoco.batch.Batch,
+        batch: Simulator,
         desc: RobotDescription,
         rng: np.random.Generator,
         control_dt: float,

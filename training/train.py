@@ -24,9 +24,11 @@ from rsl_rl.utils.logger import Logger
 
 from unilegs.checks import number
 from unilegs.robot import RobotDescription, load_robot
+from unilegs.training import distributed
 from unilegs.training.env import LocomotionEnv
 from unilegs.training.models import init_action_mean
 from unilegs.training.presets import load_config, read_config, runner_config, save_config, validate
+from unilegs.training.sim import check_engine, resolve_device
 from unilegs.training.stance import standing_action
 from unilegs.training.students import is_unsafe_pickle, load_error_line, unsafe_pickle_reason
 
@@ -81,23 +83,24 @@ def make_runner(
     """The env and the PPO runner of a config; a fresh actor starts at the standing action (``runner.stand_init``)."""
     set_threads(cfg)
     torch.manual_seed(seed)
-    env = LocomotionEnv(desc, cfg, num_envs=num_envs, seed=seed)
+    env = LocomotionEnv(desc, cfg, num_envs=num_envs, seed=seed + distributed.rank())  # each GPU its own episodes
+    device = resolve_device(str(cfg["env"].get("device", "cpu")))  # under torchrun: cuda:<LOCAL_RANK>
     rcfg = runner_config(cfg)
     ref = cfg["runner"]["entropy_reference_joints"]
     if ref:  # the Gaussian's entropy sums over actions: keep the bonus per action, not per robot, constant
         rcfg["algorithm"]["entropy_coef"] *= float(ref) / desc.num_joints
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints both networks; the config file has them
-        runner = OnPolicyRunner(env, rcfg, log_dir=log_dir, device="cpu")
+        runner = OnPolicyRunner(env, rcfg, log_dir=log_dir, device=device)
     old = runner.logger
     runner.logger = ProgressLogger(
         log_dir=log_dir,
         cfg=rcfg,
         env_cfg=cfg,
         num_envs=env.num_envs,
-        is_distributed=False,
-        gpu_world_size=1,
-        gpu_global_rank=0,
-        device="cpu",
+        is_distributed=runner.is_distributed,  # rank 0 logs and saves; the others only train
+        gpu_world_size=runner.gpu_world_size,
+        gpu_global_rank=runner.gpu_global_rank,
+        device=device,
     )
     runner.logger.git_status_repos = []  # rsl_rl would diff its own site-packages install; nothing to record there
     del old
@@ -137,6 +140,8 @@ def train(
     robot, e.g. a flat-ground teacher fine-tuned on terrain and randomised dynamics (the critic starts fresh)."""
     if max_minutes is not None:
         number("--max-minutes", max_minutes, 0.0, 1e5, lo_open=True, unit="min")
+        if distributed.world_size() > 1:  # only rank 0 keeps the clock: the other ranks would wait for it forever
+            raise ValueError("--max-minutes is not supported under torchrun; pass --iterations")
     run_dir = Path(out) if out else Path("runs") / "teacher" / f"{robot}-{preset}"
     if resume:
         if not (run_dir / "config.toml").is_file():
@@ -157,6 +162,7 @@ def train(
         cfg = load_config(preset, over)
         cfg["robot"], cfg["seed"] = robot, seed
         cfg["run_name"] = f"{robot}-{preset}-{cfg['terrain']['kind']}"
+    check_engine(str(cfg["env"].get("engine", "batch")), str(cfg["env"].get("device", "cpu")))  # before anything
     run_dir.mkdir(parents=True, exist_ok=True)
     desc = load_robot(cfg.get("robot", robot))
     t0 = time.time()
@@ -185,7 +191,8 @@ def train(
             raise ValueError(f"--init {init}: does not fit this actor ({str(e).splitlines()[0]})") from e
         cfg["init"] = str(init)
         print(f"actor initialised from {init}", flush=True)
-    save_config(cfg, run_dir / "config.toml")
+    if distributed.is_main():
+        save_config(cfg, run_dir / "config.toml")
     n = int(iterations if iterations is not None else cfg["runner"]["max_iterations"])
     print(
         f"unilegs-train: {desc.name}, preset {cfg['preset']}, terrain {cfg['terrain']['kind']}, "
