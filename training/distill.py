@@ -5,8 +5,10 @@ Read top to bottom, one run is:
 1. ``collect``: for each training robot, roll its teacher out in the training env (randomised physics, terrains,
    commands and initial states, as in training) and store (student observation, teacher action) pairs. The executed
    action gets a little Gaussian noise so the data covers states slightly off the teacher's own path; the label is
-   always the teacher's clean action mean. The morphology descriptor is not stored per sample: it is a function of
-   the robot description (``students.joint_descriptor``), rebuilt at training time.
+   always the teacher's clean action mean. Each sample keeps its own morphology descriptor
+   (``students.joint_descriptor`` / ``base_descriptor`` of the variant its env ran: with ``[family] enabled`` a
+   teacher's envs run hundreds of variants of its robot), stored once per variant with a per-sample index; files of
+   format 1 (before families) have none and get the robot's own, rebuilt from its description as before.
 2. ``distill``: offline supervised learning of a ``TransformerStudent`` or ``MLPStudent``: every step takes a minibatch
    from every robot and averages the per-robot MSE (the paper's 1/N sum over morphologies), AdamW with a cosine
    learning-rate schedule, gradient clipping, early stopping on a held-out validation split.
@@ -31,6 +33,8 @@ from tqdm import tqdm
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.presets import env_config_of
 from unilegs.training.students import (
+    BASE_DESC_SIZE,
+    JOINT_DESC_SIZE,
     STUDENT_FORMAT,
     RobotPolicy,
     augment_descriptors,
@@ -110,25 +114,83 @@ DISTILL_PRESETS = {
 }
 
 
+DATA_FORMAT = 2  # 1: robot, obs, actions; 2: + each sample's variant index and the variants' descriptors
+
+
 @dataclass
 class RobotData:
-    """Observation/label pairs of one robot."""
+    """Observation/label pairs of one robot (family), and the morphology descriptor of each sample.
+
+    ``variant`` (S,) indexes ``base_desc`` (V, 6) and ``joint_desc`` (V, n, 17): sample i was taken on a robot whose
+    descriptors are ``base_desc[variant[i]]`` / ``joint_desc[variant[i]]``. None: the robot's own for every sample
+    (``descriptors`` rebuilds them from its description)."""
 
     robot: str
     obs: np.ndarray
     actions: np.ndarray
+    variant: np.ndarray | None = None
+    base_desc: np.ndarray | None = None
+    joint_desc: np.ndarray | None = None
+
+    def descriptors(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(variant (S,), base (V, 6), joints (V, n, 17)), the robot's own description's where none were stored."""
+        if self.variant is None or self.base_desc is None or self.joint_desc is None:
+            desc = load_robot(self.robot)
+            return np.zeros(len(self.obs), np.int64), base_descriptor(desc)[None], joint_descriptor(desc)[None]
+        return self.variant, self.base_desc, self.joint_desc
 
     def save(self, path: str | Path) -> None:
-        np.savez_compressed(path, robot=self.robot, obs=self.obs, actions=self.actions)
+        variant, base, joints = self.descriptors()
+        np.savez_compressed(
+            path,
+            format=DATA_FORMAT,
+            robot=self.robot,
+            obs=self.obs,
+            actions=self.actions,
+            variant=variant.astype(np.int32),
+            base_desc=base.astype(np.float32),
+            joint_desc=joints.astype(np.float32),
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> RobotData:
         with np.load(path) as z:
-            return cls(str(z["robot"]), z["obs"].astype(np.float32), z["actions"].astype(np.float32))
+            fmt = int(z["format"]) if "format" in z.files else 1
+            if fmt > DATA_FORMAT:
+                raise ValueError(
+                    f"{path}: pairs file format {fmt} is newer than this UniLegs reads (1-{DATA_FORMAT}); update it"
+                )
+            data = cls(str(z["robot"]), z["obs"].astype(np.float32), z["actions"].astype(np.float32))
+            if fmt >= 2:
+                data.variant = z["variant"].astype(np.int64)
+                data.base_desc = z["base_desc"].astype(np.float32)
+                data.joint_desc = z["joint_desc"].astype(np.float32)
+        data.check(str(path))
+        return data
+
+    def check(self, where: str) -> None:
+        """One-line ``ValueError`` when the descriptors do not fit the samples (or this UniLegs' descriptor layout)."""
+        if self.variant is None or self.base_desc is None or self.joint_desc is None:
+            return
+        v, b, j = self.variant, self.base_desc, self.joint_desc
+        n = self.actions.shape[1]
+        if v.shape != (len(self.obs),) or (len(v) and not 0 <= v.min() <= v.max() < len(b)):
+            raise ValueError(f"{where}: variant indices do not fit {len(self.obs)} samples and {len(b)} variants")
+        if b.shape[1:] != (BASE_DESC_SIZE,) or j.shape != (len(b), n, JOINT_DESC_SIZE):
+            raise ValueError(
+                f"{where}: descriptors of shape {b.shape} / {j.shape}, this UniLegs builds (V, {BASE_DESC_SIZE}) / "
+                f"(V, {n}, {JOINT_DESC_SIZE}): collect the pairs again"
+            )
 
     def extend(self, other: RobotData) -> RobotData:
+        (va, ba, ja), (vb, bb, jb) = self.descriptors(), other.descriptors()
         return RobotData(
-            self.robot, np.concatenate([self.obs, other.obs]), np.concatenate([self.actions, other.actions])
+            self.robot,
+            np.concatenate([self.obs, other.obs]),
+            np.concatenate([self.actions, other.actions]),
+            np.concatenate([va, vb + len(ba)]),
+            np.concatenate([ba, bb]),
+            np.concatenate([ja, jb]),
         )
 
 
@@ -149,7 +211,7 @@ def rollout_pairs(
 
     env = LocomotionEnv(desc, cfg or load_config("cpu"), num_envs=num_envs, seed=seed)
     rng = np.random.default_rng(seed)
-    obs_buf, act_buf, have = [], [], 0
+    obs_buf, act_buf, var_buf, have = [], [], [], 0
     obs = env.get_observations()["policy"].numpy()
     bar = tqdm(total=pairs, desc=f"pairs {desc.name}", unit="pair", leave=False, disable=None)  # terminals only
     with torch.inference_mode():
@@ -158,13 +220,21 @@ def rollout_pairs(
             drive = label if driver is labeller else np.asarray(driver(obs), dtype=np.float32)
             obs_buf.append(obs.copy())
             act_buf.append(np.clip(label, -1.0, 1.0))
+            var_buf.append(env.variant.copy())  # the variant each env ran when this observation was taken
             have += len(obs)
             bar.update(len(obs))
             noisy = drive + rng.normal(0.0, action_noise, drive.shape).astype(np.float32)
             out, _, _, _ = env.step(torch.from_numpy(np.clip(noisy, -1.0, 1.0)))
             obs = out["policy"].numpy()
     bar.close()
-    return RobotData(desc.name, np.concatenate(obs_buf)[:pairs], np.concatenate(act_buf)[:pairs])
+    return RobotData(
+        desc.name,
+        np.concatenate(obs_buf)[:pairs],
+        np.concatenate(act_buf)[:pairs],
+        np.concatenate(var_buf)[:pairs],
+        env.morph.base_desc.astype(np.float32),
+        env.morph.joint_desc.astype(np.float32),
+    )
 
 
 def collect(teacher_checkpoint: str | Path, pairs: int, num_envs: int, seed: int = 0) -> RobotData:
@@ -181,19 +251,21 @@ class _Split:
     desc: RobotDescription
     obs: torch.Tensor
     actions: torch.Tensor
-    base_desc: torch.Tensor
-    joint_desc: torch.Tensor
+    variant: torch.Tensor  # (S,) each sample's row of base_desc / joint_desc
+    base_desc: torch.Tensor  # (V, 6)
+    joint_desc: torch.Tensor  # (V, n, 17)
 
 
 def _split(data: RobotData, val_frac: float, rng: np.random.Generator) -> tuple[_Split, _Split]:
     desc = load_robot(data.robot)
     idx = rng.permutation(len(data.obs))
     n_val = max(1, int(len(idx) * val_frac))
-    bd = torch.from_numpy(base_descriptor(desc))
-    jd = torch.from_numpy(joint_descriptor(desc))
+    variant, base, joints = data.descriptors()
+    bd, jd = torch.from_numpy(np.asarray(base, np.float32)), torch.from_numpy(np.asarray(joints, np.float32))
+    var = torch.from_numpy(np.asarray(variant, np.int64))
 
     def part(ix):
-        return _Split(desc, torch.from_numpy(data.obs[ix]), torch.from_numpy(data.actions[ix]), bd, jd)
+        return _Split(desc, torch.from_numpy(data.obs[ix]), torch.from_numpy(data.actions[ix]), var[ix], bd, jd)
 
     return part(idx[n_val:]), part(idx[:n_val])
 
@@ -201,8 +273,8 @@ def _split(data: RobotData, val_frac: float, rng: np.random.Generator) -> tuple[
 def _loss(model: nn.Module, s: _Split, ix: torch.Tensor | slice, descriptor_noise: float = 0.0) -> torch.Tensor:
     obs = s.obs[ix]
     base, joints = split_observation(obs, s.desc.num_joints)
-    b = obs.shape[0]
-    bd, jd = augment_descriptors(s.base_desc.expand(b, -1), s.joint_desc.expand(b, -1, -1), descriptor_noise)
+    which = s.variant[ix]  # each sample its own variant's descriptors
+    bd, jd = augment_descriptors(s.base_desc[which], s.joint_desc[which], descriptor_noise)
     pred = model(base, joints, bd, jd)
     return torch.mean((pred - s.actions[ix]) ** 2)
 

@@ -10,7 +10,8 @@ One policy step (50 Hz), top to bottom:
    latency d (physics steps, per env) the first d substeps still track the previous target;
 3. read the state, compute the reward terms (``unilegs.training.rewards``) and the terminations (tilt, trunk height,
    non-finite state) and time-outs;
-4. advance commands and pushes, auto-reset the finished envs (curriculum, new physical parameters, new state);
+4. advance commands and pushes, auto-reset the finished envs (curriculum, new physical parameters, new state; with
+   ``[family] enabled`` a new morphology variant, ``unilegs.training.variants``);
 5. build the observations: ``policy`` = the contract's frame (``observation_frame`` from the ``imu_gyro`` /
    ``imu_quat`` sensors, as ``unilegs.hal.sim.SimRobot`` reads them; with observation latency L, the readings of L
    physics steps ago) stacked by ``ObservationHistory`` (H = 5, oldest first, a reset fills every slot), and
@@ -46,10 +47,12 @@ from unilegs.contract import (
 from unilegs.mjcf import build_model, home_qpos
 from unilegs.robot import RobotDescription
 from unilegs.training.commands import CommandSampler
+from unilegs.training.families import family_config, training_variants
 from unilegs.training.randomization import DomainRandomizer
 from unilegs.training.rewards import RewardFunction, RewardState, reward_params
 from unilegs.training.sim import Simulator, make_simulator
 from unilegs.training.terrain import Curriculum, build_terrain
+from unilegs.training.variants import VariantSlots
 
 LIN_VEL_SCALE = 2.0  # critic: body linear velocity scale (legged_gym's)
 SPAWN_CLEARANCE = 0.01  # m between the lowest foot and the ground at a reset
@@ -95,28 +98,42 @@ class LocomotionEnv(VecEnv):
         self._qidx, self._vidx, self._aidx = as_index(b.qpos), as_index(b.dof), as_index(b.actuator)
         self._quat_s, self._gyro_s = b.sensors["imu_quat"], b.sensors["imu_gyro"]
         self._feet = b.feet
-        self.foot_radius = np.array([leg.foot_radius for leg in desc.legs])
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self.ctrl, self.sensordata = self.batch.bind("ctrl"), self.batch.bind("sensordata")
         self.site_xpos = self.batch.bind("site_xpos")
-        self.home = home_qpos(desc, m)
+        self.home = home_qpos(desc, m)  # the robot's own; an env's is its variant's (self.morph.home)
+
+        # ---- morphology: the robot itself, or (``[family] enabled``) a variant per env, redrawn at its resets -------
+        self.family = family_config(cfg.get("family"))  # a config written before families has none: off
+        variants = [v.desc for v in training_variants(desc, self.family)] if self.family.enabled else [desc]
+        on = self.batch if self.family.enabled else None
+        self.morph = VariantSlots(variants, desc, m, on, knee_collision=bool(env_cfg["knee_collision"]))
+        self.variant = np.zeros(self.num_envs, dtype=np.int64)  # each env's index into self.morph.variants
+        v0 = self.variant
+        # what the env computes from a description, per env (rows: envs)
+        self.foot_radius, self.leg_length = self.morph.foot_radius[v0], self.morph.leg_length[v0]
+        self.base_height = self.morph.base_height[v0]
 
         # ---- the contract ------------------------------------------------------------------------------------------
         self.layout = ObservationLayout(desc.num_joints)
         self.obs_scale = self.layout.scale_vector()
         self.history = ObservationHistory(self.num_envs, self.layout)
-        self.mapping = ActionMapping.from_robot(desc)
-        self.default_pose = desc.default_pose
-        self.init_action = initial_action(desc)
+        self.mapping = ActionMapping.from_robot(desc)  # the robot's own; each env's variant's: env_mapping
+        self.env_mapping = ActionMapping(self.morph.q_center[v0], self.morph.q_range[v0])  # rows written at resets
+        self.default_pose = self.morph.default_pose[v0]
+        self.init_action = initial_action(desc)  # the robot's own; each env's variant's: env_init_action
+        self.env_init_action = self.morph.init_action[v0]
 
         # ---- components --------------------------------------------------------------------------------------------
         self.randomizer = DomainRandomizer(cfg["randomization"], self.batch, desc, self.rng, self.dt, dofs=self._vidx)
         self.commands = CommandSampler(desc, cfg["commands"], self.num_envs, self.dt, self.rng)
         self.curriculum = Curriculum(self.terrain, cfg["terrain"], self.num_envs, self.rng)
         self.reward_fn = RewardFunction(cfg["rewards"])
-        self._reward_params = reward_params(cfg["rewards"], desc.leg_length)
+        self._reward_params = reward_params(cfg["rewards"], 1.0)
+        self._clearance = self._reward_params.pop("clearance_height")  # x each env's leg length
         tc = cfg["termination"]
-        self.min_up_z, self.min_height = float(tc["min_up_z"]), float(tc["min_height_frac"]) * desc.base_height
+        self.min_up_z, self._min_height_frac = float(tc["min_up_z"]), float(tc["min_height_frac"])
+        self.min_height = self._min_height_frac * self.base_height
         init = cfg["randomization"]["init"]
         self.init_joint_noise = float(init["joint_pos"])
         self.init_base_vel = float(init["base_vel"])
@@ -129,11 +146,11 @@ class LocomotionEnv(VecEnv):
 
         # ---- per-env buffers ---------------------------------------------------------------------------------------
         N, n, nf = self.num_envs, desc.num_joints, desc.num_legs
-        self.kp, self.kd, self.torque_limit = desc.kp, desc.kd, desc.torque_limit
-        self.action = np.tile(self.init_action, (N, 1))  # a_{t-1} after a step: the frame's prev_action
+        self.kp, self.kd, self.torque_limit = self.morph.kp[v0, None], self.morph.kd[v0, None], desc.torque_limit
+        self.action = self.env_init_action.copy()  # a_{t-1} after a step: the frame's prev_action
         self.action_prev = self.action.copy()  # a_{t-2}
         self.limits = TargetLimits.from_robot(desc)  # the runtime's defaults: the deployed limits, nothing to tune
-        self.prev_targets = np.tile(self.mapping.to_targets(self.init_action), (N, 1))
+        self.prev_targets = self.env_mapping.to_targets(self.env_init_action)
         # raw sensor readings after each substep of the last policy step (slot 0: before it), for observation latency
         self._readings = np.zeros((self.decimation + 1, N, 7 + 2 * n))
         self.tau = np.zeros((N, n))
@@ -164,7 +181,7 @@ class LocomotionEnv(VecEnv):
         # the runtime's limiter (step, torque band with the nominal kp, joint range), applied to the measured q
         r = self.randomizer
         q_meas = self.qpos[:, self._qidx] + r.joint_offset
-        targets = self.limits.apply(self.mapping.to_targets(a), self.prev_targets, q_meas, self.kp)
+        targets = self.limits.apply(self.env_mapping.to_targets(a), self.prev_targets, q_meas, self.kp)
         held = self.prev_targets  # what the motors track until the latency has passed
         self.prev_targets = targets
         kp, kd, lim, strength = self.kp * r.kp_scale, self.kd * r.kd_scale, self.torque_limit, r.strength
@@ -213,7 +230,7 @@ class LocomotionEnv(VecEnv):
             tau=self.tau,
             default_pose=self.default_pose,
             base_height=st["base_height"],
-            height_target=self.desc.base_height,
+            height_target=self.base_height,
             foot_height=st["foot_height"],
             foot_vel_xy=foot_vel,
             contact=contact,
@@ -222,6 +239,7 @@ class LocomotionEnv(VecEnv):
             action=a,
             action_prev=action_prev,
             action_prev2=action_prev2,
+            clearance_height=self._clearance * self.leg_length[:, None],
             **self._reward_params,
         )
         reward, terms = self.reward_fn(rs)
@@ -318,7 +336,7 @@ class LocomotionEnv(VecEnv):
             "q": qpos[:, self._qidx],
             "dq": qvel[:, self._vidx],
             "foot_pos": foot_pos,
-            "foot_height": foot_pos[..., 2] - self.foot_radius - foot_ground,
+            "foot_height": foot_pos[..., 2] - self.foot_radius[ids] - foot_ground,
             "contact": self.binding.contact(self.sensordata[ids]),
             "base_height": base[:, 2] - ground_base,
         }
@@ -359,7 +377,7 @@ class LocomotionEnv(VecEnv):
         gyro, quat, q, dq = raw[:, :3], raw[:, 3:7], raw[:, 7 : 7 + n], raw[:, 7 + n :]
         gyro, quat, q, dq = r.perturb(gyro, quat, q, dq)
         return observation_frame(
-            gyro, quat, self.commands.commands[ids], q, dq, self.action[ids], self.default_pose, self.obs_scale
+            gyro, quat, self.commands.commands[ids], q, dq, self.action[ids], self.default_pose[ids], self.obs_scale
         )
 
     def _privileged(self) -> np.ndarray:
@@ -369,18 +387,19 @@ class LocomotionEnv(VecEnv):
         else:
             pts = self._scan_points(self.qpos[:, 3:7], self.qpos[:, :3])
             ground = self.terrain.height_at(pts[..., 0], pts[..., 1])
-            scan = np.clip(ground - self.qpos[:, 2:3] + self.desc.base_height, -1.0, 1.0)
-        return np.concatenate(
-            [
-                st["lin_vel"] * LIN_VEL_SCALE,
-                scan,
-                st["contact"].astype(np.float64),
-                np.clip(st["foot_height"], -1.0, 1.0) * 5.0,
-                (st["base_height"] - self.desc.base_height)[:, None] * 5.0,
-                self.randomizer.privileged(),
-            ],
-            axis=1,
-        )
+            scan = np.clip(ground - self.qpos[:, 2:3] + self.base_height[:, None], -1.0, 1.0)
+        parts = [
+            st["lin_vel"] * LIN_VEL_SCALE,
+            scan,
+            st["contact"].astype(np.float64),
+            np.clip(st["foot_height"], -1.0, 1.0) * 5.0,
+            (st["base_height"] - self.base_height)[:, None] * 5.0,
+            self.randomizer.privileged(),
+        ]
+        if self.family.enabled:  # the critic knows each env's morphology (the actor does not: it is the contract's)
+            base, joints = self.variant_descriptors()
+            parts += [base, joints.reshape(self.num_envs, -1)]
+        return np.concatenate(parts, axis=1)
 
     def _observe(self, reset_ids: np.ndarray, refresh_only: bool = False) -> None:
         """Push the newest frame (all envs) or, with ``refresh_only``, only restart the histories of ``reset_ids``."""
@@ -405,12 +424,14 @@ class LocomotionEnv(VecEnv):
         self.episode_progress[ids] = 0.0
         self.episode_commanded[ids] = 0.0
         if initial or self.randomizer.resample_on_reset:
+            if self.family.enabled:
+                self._assign_variants(ids)
             self.randomizer.sample(ids)
         spawn = self.curriculum.spawn(ids)
         self.spawn[ids] = spawn
         self.batch.reset(ids, stage=mujoco.mjtStage.mjSTAGE_NONE)
-        qpos = np.tile(self.home, (k, 1))
-        qpos[:, :3] = spawn + [0.0, 0.0, self.desc.base_height]  # height: _drop_onto_ground
+        qpos = self.morph.home[self.variant[ids]]
+        qpos[:, :3] = spawn + np.column_stack([np.zeros((k, 2)), self.base_height[ids]])  # height: _drop_onto_ground
         yaw = self.rng.uniform(-self.init_yaw, self.init_yaw, size=k)
         qpos[:, 3:7] = np.column_stack([np.cos(yaw / 2), np.zeros(k), np.zeros(k), np.sin(yaw / 2)])
         noise = self.rng.uniform(-self.init_joint_noise, self.init_joint_noise, size=(k, self.num_actions))
@@ -422,9 +443,10 @@ class LocomotionEnv(VecEnv):
         self.qvel[ids] = qvel
         self._drop_onto_ground(ids)
         self.commands.resample(ids)
-        self.action[ids] = self.init_action
-        self.action_prev[ids] = self.init_action
-        self.prev_targets[ids] = self.mapping.to_targets(self.init_action)
+        self.action[ids] = self.env_init_action[ids]
+        self.action_prev[ids] = self.env_init_action[ids]
+        em = self.env_mapping
+        self.prev_targets[ids] = ActionMapping(em.q_center[ids], em.q_range[ids]).to_targets(self.env_init_action[ids])
         self.dq_prev[ids] = qvel[:, self._vidx]
         self.air_time[ids] = 0.0
         self.last_contact[ids] = False
@@ -441,9 +463,30 @@ class LocomotionEnv(VecEnv):
         self.batch.forward(ids)
         feet = self.site_xpos[ids][:, self._feet]  # (k, feet, 3)
         ground = 0.0 if self.terrain.field is None else self.terrain.height_at(feet[..., 0], feet[..., 1])
-        gap = (feet[..., 2] - self.foot_radius - ground).min(axis=1)
+        gap = (feet[..., 2] - self.foot_radius[ids] - ground).min(axis=1)
         self.qpos[ids, 2] = self.qpos[ids, 2] + SPAWN_CLEARANCE - gap
         self.batch.forward(ids)
+
+    def _assign_variants(self, ids: np.ndarray) -> None:
+        """Draw a training variant for each env in ``ids``: its model fields, then its per-env description arrays.
+        Before ``randomizer.sample``: the randomiser scales from the variant's masses, inertias and CoM."""
+        which = self.rng.integers(len(self.morph), size=len(ids))
+        self.variant[ids] = which
+        self.morph.write(ids, which)
+        self.randomizer.set_nominal(ids, *self.morph.nominal_inertial(which, self.randomizer.trunk))
+        mo = self.morph
+        self.default_pose[ids], self.env_init_action[ids] = mo.default_pose[which], mo.init_action[which]
+        self.env_mapping.q_center[ids], self.env_mapping.q_range[ids] = mo.q_center[which], mo.q_range[which]
+        self.base_height[ids] = mo.base_height[which]
+        self.min_height[ids] = self._min_height_frac * mo.base_height[which]
+        self.kp[ids, 0], self.kd[ids, 0] = mo.kp[which], mo.kd[which]
+        self.foot_radius[ids], self.leg_length[ids] = mo.foot_radius[which], mo.leg_length[which]
+
+    def variant_descriptors(self, ids: np.ndarray | slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
+        """(base (k, 6), joints (k, n, 17)): ``students.base_descriptor`` / ``joint_descriptor`` of each env's variant
+        (the robot's own when the family is off): what a student would be given for these envs now."""
+        which = self.variant[ids]
+        return self.morph.base_desc[which], self.morph.joint_desc[which]
 
     def _log(self, terms: np.ndarray, rs: RewardState, terminated: np.ndarray) -> dict:
         """Per-step means, averaged by rsl_rl's logger over an iteration: reward/<term>, metrics/*, terrain/*."""

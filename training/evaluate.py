@@ -77,6 +77,7 @@ def eval_config(
             value["enabled"] = False
     rnd["init"] = {"joint_pos": 0.05, "base_vel": 0.1, "yaw": math.pi}
     rnd["resample_on_reset"] = False
+    cfg["family"] = {**cfg.get("family", {}), "enabled": False}  # the robot it is given (a variant: pass its desc)
     for item, value in DYNAMICS[dynamics].items():
         rnd[item] = {"enabled": True, "range": [value, value]}
     if latency_ms > 0:

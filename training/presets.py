@@ -63,6 +63,9 @@ def load_config(preset: str | Path = "cpu", overrides: dict | None = None) -> di
     if overrides:
         validate(overrides, base, where="overrides")
         cfg = deep_merge(cfg, overrides)
+    from unilegs.training.families import family_config  # here, not at the top: families imports ConfigError
+
+    family_config(cfg["family"])  # bad [family] values fail here, in one line, before a run writes anything
     return cfg
 
 

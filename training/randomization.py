@@ -76,12 +76,14 @@ class DomainRandomizer:
         self.action_latency = np.zeros(nsim, dtype=np.int64)  # physics steps before a new target applies
         self.obs_latency = np.zeros(nsim, dtype=np.int64)  # physics steps the observed state lags
         self.push_timer = np.zeros(nsim, dtype=np.int64)
+        # per-env nominal values the scalings are relative to: the robot's, or each env's morphology variant's
+        self._mass0, self._inertia0 = np.tile(model.body_mass, (nsim, 1)), np.tile(model.body_inertia, (nsim, 1, 1))
+        self._ipos0 = np.tile(model.body_ipos[self.trunk], (nsim, 1))
         # expanded model fields, only for the items that are on (an expanded field costs a little per step)
         if _on(cfg, "ground_friction"):
             self._friction = batch.expand("geom_friction")
         if _on(cfg, "link_mass"):
             self._mass, self._inertia = batch.expand("body_mass"), batch.expand("body_inertia")
-            self._mass0, self._inertia0 = model.body_mass.copy(), model.body_inertia.copy()
         if _on(cfg, "joint_friction"):
             self._frictionloss = batch.expand("dof_frictionloss")
         if _on(cfg, "joint_damping"):
@@ -89,7 +91,7 @@ class DomainRandomizer:
         if _on(cfg, "armature"):
             self._armature = batch.expand("dof_armature")
         if _on(cfg, "com_offset"):
-            self._ipos, self._ipos0 = batch.expand("body_ipos"), model.body_ipos[self.trunk].copy()
+            self._ipos = batch.expand("body_ipos")
         if _on(cfg, "contact"):
             self._solref = batch.expand("geom_solref")
 
@@ -117,9 +119,9 @@ class DomainRandomizer:
         if _on(c, "link_mass"):
             s = self._draw("link_mass", "scale", (k, 1))
             added = self._draw("link_mass", "trunk_added", k)
-            mass = self._mass0[None, :] * s
-            inertia = self._inertia0[None, :, :] * s[:, :, None]
-            base = self._mass0[self.trunk] * s[:, 0]
+            mass = self._mass0[ids] * s
+            inertia = self._inertia0[ids] * s[:, :, None]
+            base = self._mass0[ids, self.trunk] * s[:, 0]
             mass[:, self.trunk] = base + added
             inertia[:, self.trunk] *= ((base + added) / base)[:, None]
             self._mass[ids], self._inertia[ids] = mass, inertia
@@ -137,7 +139,7 @@ class DomainRandomizer:
             setconst = True
         if _on(c, "com_offset"):
             self.com_offset[ids] = rng.uniform(-1.0, 1.0, size=(k, 3)) * np.asarray(c["com_offset"]["max"])
-            self._ipos[ids, self.trunk] = self._ipos0 + self.com_offset[ids]
+            self._ipos[ids, self.trunk] = self._ipos0[ids] + self.com_offset[ids]
             setconst = True
         if setconst:
             self.batch.set_const(np.sort(ids))  # masses, armature and CoM feed mj_setConst's derived constants
@@ -157,6 +159,11 @@ class DomainRandomizer:
             self._solref[ids, self.floor, 0] = self._draw("contact", "timeconst", k)
             self._solref[ids, self.floor, 1] = self._draw("contact", "dampratio", k)
         self.schedule_push(ids)
+
+    def set_nominal(self, ids: np.ndarray, mass: np.ndarray, inertia: np.ndarray, trunk_ipos: np.ndarray) -> None:
+        """Envs ``ids`` now run another morphology variant: its masses, inertias and trunk CoM are what ``sample``
+        scales and offsets from (call before ``sample``)."""
+        self._mass0[ids], self._inertia0[ids], self._ipos0[ids] = mass, inertia, trunk_ipos
 
     def _dof_list(self) -> np.ndarray:
         d = self.dofs

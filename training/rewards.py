@@ -42,7 +42,7 @@ class RewardState:
     tau: np.ndarray  # (N, n) applied joint torques (last physics step)
     default_pose: np.ndarray  # (n,)
     base_height: np.ndarray  # (N,) trunk height above the ground
-    height_target: float  # the description's standing height
+    height_target: float | np.ndarray  # the description's standing height (per env: (N,), with a family)
     foot_height: np.ndarray  # (N, nf) foot sphere bottom above the ground under it
     foot_vel_xy: np.ndarray  # (N, nf) horizontal foot speed
     contact: np.ndarray  # (N, nf) bool
@@ -53,7 +53,7 @@ class RewardState:
     action_prev2: np.ndarray  # (N, n) a_{t-2}
     # the reward parameters ([rewards] in base.toml; ``reward_params``)
     tracking_coef: float
-    clearance_height: float  # m (the config's value x the robot's leg length)
+    clearance_height: float | np.ndarray  # m (the config's value x the leg length; per env (N, 1))
     air_time_threshold: float
     max_swing_time: float
     power_distribution_exponent: float
