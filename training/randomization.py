@@ -24,7 +24,6 @@ import numpy as np
 from unilegs.robot import RobotDescription
 from unilegs.training.sim import Simulator
 
-
 DISTRIBUTIONS = ("uniform", "log_uniform")
 
 
