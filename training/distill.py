@@ -237,12 +237,26 @@ def rollout_pairs(
     )
 
 
-def collect(teacher_checkpoint: str | Path, pairs: int, num_envs: int, seed: int = 0) -> RobotData:
-    """(obs, teacher action) pairs from a teacher checkpoint written by ``unilegs-train teacher``."""
+def with_engine(cfg: dict, engine: str | None = None, device: str | None = None) -> dict:
+    """A teacher's env config with its simulator switched (``[env] engine`` / ``device``); None keeps the config's."""
+    over = {k: v for k, v in (("engine", engine), ("device", device)) if v}
+    return {**cfg, "env": {**cfg["env"], **over}} if over else cfg
+
+
+def collect(
+    teacher_checkpoint: str | Path,
+    pairs: int,
+    num_envs: int,
+    seed: int = 0,
+    engine: str | None = None,
+    device: str | None = None,
+) -> RobotData:
+    """(obs, teacher action) pairs from a teacher checkpoint written by ``unilegs-train teacher``; ``engine`` /
+    ``device`` run the rollouts on another simulator (``--engine warp --device cuda``), the teacher acts on the CPU."""
     from unilegs.training.evaluate import load_teacher
 
     desc, act, cfg = load_teacher(teacher_checkpoint)
-    return rollout_pairs(desc, act, act, pairs, num_envs, seed, env_config_of(cfg))
+    return rollout_pairs(desc, act, act, pairs, num_envs, seed, with_engine(env_config_of(cfg), engine, device))
 
 
 # ---- 2. offline distillation ----------------------------------------------------------------------------------------
@@ -256,16 +270,18 @@ class _Split:
     joint_desc: torch.Tensor  # (V, n, 17)
 
 
-def _split(data: RobotData, val_frac: float, rng: np.random.Generator) -> tuple[_Split, _Split]:
+def _split(data: RobotData, val_frac: float, rng: np.random.Generator, device: str = "cpu") -> tuple[_Split, _Split]:
     desc = load_robot(data.robot)
     idx = rng.permutation(len(data.obs))
     n_val = max(1, int(len(idx) * val_frac))
     variant, base, joints = data.descriptors()
-    bd, jd = torch.from_numpy(np.asarray(base, np.float32)), torch.from_numpy(np.asarray(joints, np.float32))
-    var = torch.from_numpy(np.asarray(variant, np.int64))
+    bd = torch.from_numpy(np.asarray(base, np.float32)).to(device)
+    jd = torch.from_numpy(np.asarray(joints, np.float32)).to(device)
+    var = torch.from_numpy(np.asarray(variant, np.int64)).to(device)
 
     def part(ix):
-        return _Split(desc, torch.from_numpy(data.obs[ix]), torch.from_numpy(data.actions[ix]), var[ix], bd, jd)
+        obs, actions = torch.from_numpy(data.obs[ix]).to(device), torch.from_numpy(data.actions[ix]).to(device)
+        return _Split(desc, obs, actions, var[ix], bd, jd)
 
     return part(idx[n_val:]), part(idx[:n_val])
 
@@ -300,8 +316,10 @@ def distill(
     hparams: dict | None = None,
     descriptor_noise: float = 0.0,
     log=print,
+    device: str = "cpu",
 ) -> DistillResult:
-    """Train (or fine-tune ``model``) on all robots' pairs; returns the best-validation model.
+    """Train (or fine-tune ``model``) on all robots' pairs; returns the best-validation model (on the CPU, whatever
+    ``device`` it trained on: "cpu", "cuda" or "cuda:<i>").
 
     A new student is ``make_student(kind, **hparams)`` (the paper's sizes when ``hparams`` is empty).
     ``descriptor_noise`` jitters the morphology descriptors of training batches (``augment_descriptors``);
@@ -311,9 +329,9 @@ def distill(
         raise ValueError(f"{TEST_ROBOT} is the held-out test robot: it never enters distillation")
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    splits = [_split(d, val_frac, rng) for d in datasets]
+    splits = [_split(d, val_frac, rng, device) for d in datasets]
     train, val = [s[0] for s in splits], [s[1] for s in splits]
-    model = model if model is not None else make_student(kind, **(hparams or {}))
+    model = (model if model is not None else make_student(kind, **(hparams or {}))).to(device)
     opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=1e-4)
     per_robot = max(1, batch_size // len(train))
     steps_per_epoch = max(1, max(len(s.obs) for s in train) // per_robot)
@@ -324,7 +342,10 @@ def distill(
         total = 0.0
         for _ in tqdm(range(steps_per_epoch), desc=f"epoch {epoch}", unit="batch", leave=False, disable=None):
             loss = torch.stack(
-                [_loss(model, s, torch.randint(len(s.obs), (per_robot,)), descriptor_noise) for s in train]
+                [
+                    _loss(model, s, torch.randint(len(s.obs), (per_robot,), device=device), descriptor_noise)
+                    for s in train
+                ]
             ).mean()
             opt.zero_grad(set_to_none=True)
             loss.backward()
@@ -351,6 +372,7 @@ def distill(
                 break
     if best_state is not None:
         model.load_state_dict(best_state)
+    result.model = model.to("cpu")  # rollouts, export and checkpoints use the CPU model
     result.seconds = time.perf_counter() - t0
     return result
 
@@ -398,8 +420,12 @@ def dagger(
     seed: int = 0,
     descriptor_noise: float = 0.0,
     log=print,
+    device: str = "cpu",
+    engine: str | None = None,
+    sim_device: str | None = None,
 ) -> tuple[nn.Module, list[RobotData]]:
-    """Student acts, teachers label, aggregate, retrain; ``rounds`` times."""
+    """Student acts, teachers label, aggregate, retrain; ``rounds`` times. Retraining runs on ``device``; the
+    rollouts on ``engine`` / ``sim_device`` (None: each teacher's config), student and teachers acting on the CPU."""
     from unilegs.training.evaluate import load_teacher
 
     data = {d.robot: d for d in datasets}
@@ -413,7 +439,7 @@ def dagger(
                 pairs,
                 num_envs,
                 seed + 100 * (r + 1),
-                env_config_of(cfg),
+                with_engine(env_config_of(cfg), engine, sim_device),
                 action_noise=0.0,
             )
             data[robot] = data[robot].extend(new)
@@ -427,6 +453,7 @@ def dagger(
             seed=seed + r,
             descriptor_noise=descriptor_noise,
             log=log,
+            device=device,
         ).model
     return model, list(data.values())
 

@@ -1,7 +1,9 @@
 """Command lines of the second stage: ``unilegs-train collect|student`` and ``unilegs-eval student``.
 
     unilegs-train collect [--teachers models/teachers] [--preset cpu|paper] [--out runs/distill/data]
+                          [--engine batch|warp] [--device cpu|cuda]
     unilegs-train student --kind transformer|mlp [--data runs/distill/data] [--preset cpu] [--dagger] [--out F.pt]
+                          [--device cpu|cuda] [--engine batch|warp]     # cuda: the student trains on the GPU
     unilegs-train student --kind transformer --init runs/distill/transformer.pt --dagger   # DAgger on a student
     unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-rounds 2   # rounds: preset's
     unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-epochs 10  # retraining per round
@@ -39,6 +41,7 @@ def add_parsers(sub) -> None:
     c.add_argument("--preset", choices=sorted(DISTILL_PRESETS), default="cpu")
     c.add_argument("--out", default="runs/distill/data")
     c.add_argument("--seed", type=int, default=0)
+    _sim_args(c, "the rollouts' simulator (default: each teacher's, batch)", "the rollouts' device (warp)")
     s = sub.add_parser("student", help="distil the collected pairs into one student")
     s.add_argument("--kind", choices=("transformer", "mlp"), required=True)
     s.add_argument("--data", default="runs/distill/data")
@@ -64,6 +67,33 @@ def add_parsers(sub) -> None:
     _teacher_args(s)
     s.add_argument("--out", help="checkpoint path (default runs/distill/<kind>.pt)")
     s.add_argument("--seed", type=int, default=0)
+    _sim_args(
+        s,
+        "the DAgger rollouts' simulator (default: each teacher's)",
+        "where the student trains (and, with --engine warp, where the DAgger rollouts run)",
+    )
+
+
+def _sim_args(p, engine_help: str, device_help: str) -> None:
+    from unilegs.training.sim import DEVICES, ENGINES
+
+    p.add_argument("--engine", choices=ENGINES, default=None, help=engine_help)
+    p.add_argument("--device", choices=DEVICES, default="cpu", help=device_help)
+
+
+def _check_devices(cmd: str, engine: str | None, sim_device: str, train_device: str | None = None) -> str | None:
+    """One line (for exit code 2) when this installation cannot run the choice, else None; nothing is written yet."""
+    import torch
+
+    from unilegs.training.sim import EngineError, check_engine
+
+    try:
+        check_engine(engine or "batch", sim_device)
+    except EngineError as e:
+        return f"unilegs-train {cmd}: {e}"
+    if train_device == "cuda" and not torch.cuda.is_available():
+        return f"unilegs-train {cmd}: --device cuda: this torch ({torch.__version__}) sees no CUDA device"
+    return None
 
 
 def _teacher_args(p) -> None:
@@ -94,6 +124,10 @@ def find_teachers(folder: str, explicit: list[str], robots) -> dict[str, str]:
 def collect_main(args) -> int:
     from unilegs.training.distill import collect
 
+    why = _check_devices("collect", args.engine, args.device)
+    if why:
+        print(why, file=sys.stderr)
+        return 2
     teachers = find_teachers(args.teachers, args.teacher, TRAIN_ROBOTS)
     missing = [r for r in TRAIN_ROBOTS if r not in teachers]
     if missing:
@@ -105,13 +139,21 @@ def collect_main(args) -> int:
     p = DISTILL_PRESETS[args.preset]
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for robot, ckpt in teachers.items():
-        data = collect(ckpt, p.pairs, p.collect_envs, args.seed)
+        data = collect(ckpt, p.pairs, p.collect_envs, args.seed, engine=args.engine, device=args.device)
         data.save(Path(args.out) / f"{robot}.npz")
         print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}")
     return 0
 
 
 def student_main(args) -> int:
+    from unilegs.training.sim import resolve_device
+
+    sim_device = args.device if args.engine == "warp" else "cpu"  # batch rollouts run on CPU threads
+    why = _check_devices("student", args.engine, sim_device, args.device)
+    if why:
+        print(why, file=sys.stderr)
+        return 2
+    device = resolve_device(args.device)
     files = sorted(Path(args.data).glob("*.npz"))
     datasets = [RobotData.load(f) for f in files]
     datasets = [d for d in datasets if d.robot != TEST_ROBOT]
@@ -149,6 +191,7 @@ def student_main(args) -> int:
             hparams=p.students[args.kind],
             model=model,
             descriptor_noise=p.descriptor_noise,
+            device=device,
         )
         model, history, best_val, seconds = res.model, history + res.history, res.best_val, res.seconds
     if args.dagger:
@@ -168,6 +211,9 @@ def student_main(args) -> int:
             p.lr * 0.5,
             args.seed,
             descriptor_noise=p.descriptor_noise,
+            device=device,
+            engine=args.engine,
+            sim_device=sim_device,
         )
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")

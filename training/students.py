@@ -119,12 +119,15 @@ def augment_descriptors(
         return base_desc, joint_desc
     b, j, _ = joint_desc.shape
 
+    dev = joint_desc.device
+
     def uniform(*shape):
-        return (torch.rand(*shape, generator=generator) * 2 - 1) * strength
+        return (torch.rand(*shape, generator=generator, device=dev) * 2 - 1) * strength
 
     jd = joint_desc.clone()
     jd[:, :, JOINT_SCALE_COLUMNS] *= torch.exp(uniform(b, j, len(JOINT_SCALE_COLUMNS)))
-    jd[:, :, JOINT_OFFSET_COLUMNS] += torch.randn(b, j, len(JOINT_OFFSET_COLUMNS), generator=generator) * strength / 10
+    noise = torch.randn(b, j, len(JOINT_OFFSET_COLUMNS), generator=generator, device=dev)
+    jd[:, :, JOINT_OFFSET_COLUMNS] += noise * strength / 10
     bd = base_desc.clone()
     bd[:, BASE_SCALE_COLUMNS] *= torch.exp(uniform(b, len(BASE_SCALE_COLUMNS)))
     return bd, jd

@@ -297,3 +297,46 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
     assert envs_used == [4] * (2 * len(tiny_data))
     _, meta = load_student(dag)
     assert meta["dagger"] is True and meta["init"] == str(out)
+
+
+def test_collect_and_student_refuse_devices_this_install_cannot_run(tmp_path, capsys, tiny_data):
+    import torch
+
+    from unilegs.training.cli import train_main
+
+    out = tmp_path / "pairs"
+    assert train_main(["collect", "--engine", "batch", "--device", "cuda", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--engine batch runs MuJoCo on CPU threads" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()  # refused before anything is written
+    if not torch.cuda.is_available():
+        for d in tiny_data:
+            d.save(tmp_path / f"{d.robot}.npz")
+        student = tmp_path / "s.pt"
+        argv = ["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--device", "cuda"]
+        assert train_main(argv + ["--out", str(student)]) == 2
+        assert "sees no CUDA device" in capsys.readouterr().err
+        assert not student.exists()
+
+
+def test_distill_on_an_explicit_device_returns_a_cpu_model(tiny_data):
+    from unilegs.training.distill import distill
+
+    res = distill(
+        tiny_data, kind="mlp", epochs=1, batch_size=64, hparams={"hidden": [32]}, device="cpu", log=lambda _: 0
+    )
+    assert all(p.device.type == "cpu" for p in res.model.parameters())
+
+
+def test_with_engine_switches_only_the_simulator():
+    from unilegs.training.distill import with_engine
+    from unilegs.training.presets import load_config
+
+    cfg = load_config("cpu")
+    warp = with_engine(cfg, "warp", "cuda")
+    assert warp["env"]["engine"] == "warp" and warp["env"]["device"] == "cuda"
+    assert cfg["env"]["engine"] == "batch"  # the teacher's config is not modified
+    assert {k: v for k, v in warp["env"].items() if k not in ("engine", "device")} == {
+        k: v for k, v in cfg["env"].items() if k not in ("engine", "device")
+    }
+    assert with_engine(cfg, None, None) is cfg

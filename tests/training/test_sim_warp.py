@@ -240,3 +240,23 @@ def test_unilegs_train_teacher_engine_warp_end_to_end(tmp_path, capsys):
     env_cfg = tomllib.loads((out / "config.toml").read_text())["env"]
     assert env_cfg["engine"] == "warp" and env_cfg["device"] == "cpu" and env_cfg["num_envs"] == 64
     assert "64 envs" in capsys.readouterr().out
+
+
+def test_collect_engine_warp_gathers_pairs_on_warp(monkeypatch):
+    """Collection on the same simulator a GPU run trains on: the teacher acts, MuJoCo Warp steps the envs."""
+    import unilegs.training.env as env_module
+    from unilegs.training.distill import collect
+
+    made = []
+
+    def spy(model, nsim, env_cfg):
+        sim = make_simulator(model, nsim, env_cfg)
+        made.append(type(sim))
+        return sim
+
+    make_simulator = env_module.make_simulator
+    monkeypatch.setattr(env_module, "make_simulator", spy)
+    data = collect("models/teachers/a1/model_799.pt", pairs=64, num_envs=16, engine="warp", device="cpu")
+    assert made == [WarpSim]
+    assert data.robot == "a1" and data.obs.shape[0] == 64 and np.isfinite(data.obs).all()
+    assert np.all(np.abs(data.actions) <= 1.0)
