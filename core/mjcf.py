@@ -245,6 +245,23 @@ def build_model(
     return build_spec(desc, terrain, knee_collision).compile()
 
 
+def _add_foot_site(spec: mujoco.MjSpec, name: str, knee: str) -> None:
+    """A site at the centre of the foot: the colliding sphere below joint ``knee`` farthest from its body's origin
+    (a model file without our foot sites; the training env reads feet there). None found: left without one."""
+    body = next((b for b in spec.bodies if any(j.name == knee for j in b.joints)), None)
+    spheres: list[tuple[float, mujoco.MjsBody, list[float]]] = []
+    stack, offset = ([(body, np.zeros(3))] if body is not None else []), None
+    while stack:
+        b, offset = stack.pop()
+        for g in b.geoms:
+            if g.type == mujoco.mjtGeom.mjGEOM_SPHERE and (g.contype or g.conaffinity):
+                spheres.append((float(np.linalg.norm(offset + np.asarray(g.pos))), b, list(g.pos)))
+        stack += [(c, offset + np.asarray(c.pos)) for c in b.bodies]  # child frames: position only (rough order)
+    if spheres:
+        _, b, pos = max(spheres, key=lambda x: x[0])
+        b.add_site(name=name, pos=pos, size=[0.01, 0, 0])
+
+
 def _fit_our_interfaces(
     spec: mujoco.MjSpec, desc: RobotDescription, base: mujoco.MjsBody, joints: list[str], imu: str
 ) -> mujoco.MjSpec:
@@ -252,6 +269,9 @@ def _fit_our_interfaces(
     if spec.site(imu) is None:
         base.add_site(name=imu, pos=list(desc.imu_pos))
     foot_sites = [leg.foot_name for leg in desc.legs]
+    for leg, knee in zip(desc.legs, joints[2::3], strict=False):
+        if spec.site(leg.foot_name) is None:
+            _add_foot_site(spec, leg.foot_name, knee)
     feet = foot_sites if all(spec.site(s) is not None for s in foot_sites) else None
     _add_actuators_and_sensors(spec, desc, joints, imu, feet)
     return spec
@@ -401,6 +421,21 @@ def load_mjcf_model(path, desc: RobotDescription, note=_stderr_note) -> tuple[mu
     """Compiled model of an MJCF file plus its joint name for each description joint (see ``load_mjcf_spec``)."""
     spec, joints = load_mjcf_spec(path, desc, note)
     return compile_spec(spec, str(path)), joints
+
+
+def load_model(
+    desc: RobotDescription, model: str = "builtin", terrain: HeightField | None = None, knee_collision: bool = True
+) -> tuple[mujoco.MjModel, list[str]]:
+    """The compiled model of ``desc`` and its joint name for each description joint: ``"builtin"`` (built from the
+    description, on ``terrain``), ``"menagerie"`` (Menagerie's own file of the robot) or the path of an MJCF file.
+    A model file keeps its own joint dynamics; it stands on its own floor, or on a plane added where it has none."""
+    if model == "builtin":
+        return build_model(desc, terrain, knee_collision), list(desc.joint_names)
+    if terrain is not None:
+        raise ValueError(f"model {model!r}: a terrain height field needs the builtin model (use flat ground)")
+    if model == "menagerie":
+        return load_menagerie_model(desc)
+    return load_mjcf_model(model, desc)
 
 
 def compile_spec(spec: mujoco.MjSpec, where: str) -> mujoco.MjModel:

@@ -28,7 +28,7 @@ import numpy as np
 from unilegs.binding import IMU_SENSORS, RobotBinding
 from unilegs.contract import pd_torque
 from unilegs.hal.base import HalError, HalInfo, HardwareInterface, JointCommand, Lifecycle, RobotState
-from unilegs.mjcf import HeightField, build_model, home_qpos, load_menagerie_model, load_mjcf_model
+from unilegs.mjcf import HeightField, home_qpos, load_model
 from unilegs.robot import RobotDescription
 
 
@@ -38,14 +38,7 @@ class SimRobot:
     def __init__(self, desc: RobotDescription, model: str = "builtin", terrain: HeightField | None = None) -> None:
         """``model``: "builtin", "menagerie" or the path of an MJCF file (``DescriptionError`` if it does not fit)."""
         self.desc = desc
-        if model == "builtin":
-            self.model, joint_names = build_model(desc, terrain), list(desc.joint_names)
-        elif model == "menagerie":
-            self.model, joint_names = load_menagerie_model(desc)
-        elif terrain is None:
-            self.model, joint_names = load_mjcf_model(model, desc)
-        else:
-            raise ValueError("a terrain height field needs the builtin model, not a model file")
+        self.model, joint_names = load_model(desc, model, terrain)
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.joint_names = joint_names

@@ -7,6 +7,7 @@ Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``dis
                           [--engine batch|warp] [--device cpu|cuda]
     unilegs-train plot --runs DIR [DIR ...] [--out PNG] [--tag Train/mean_reward]
     unilegs-eval teacher --robot a1 --checkpoint PATH [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard]
+                         [--model builtin|menagerie|MODEL.xml]
                          [--latency-ms MS] [--dynamics nominal|menagerie-like] [--episodes N] [--seed S] [--json PATH]
 """
 
@@ -19,7 +20,7 @@ import sys
 from pathlib import Path
 
 from unilegs.checks import OneLineParser
-from unilegs.robot import available_robots
+from unilegs.robot import DescriptionError, available_robots
 from unilegs.training.sim import DEVICES, ENGINES
 from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 
@@ -134,6 +135,12 @@ def _eval_parser() -> argparse.ArgumentParser:
         default="nominal",
         help="menagerie-like: joint damping 2, armature 0.01, frictionloss 0.2 on every leg joint",
     )
+    t.add_argument(
+        "--model",
+        default="builtin",
+        help="builtin (from the description), menagerie, or an MJCF file (joints by name, its own joint dynamics; "
+        "flat terrain only)",
+    )
     t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
@@ -162,24 +169,40 @@ def eval_main(argv: list[str] | None = None) -> int:
     if not (args.episodes >= 1 and 0.0 <= args.latency_ms <= 100.0):  # also refuses nan
         print("unilegs-eval: --episodes must be >= 1 and --latency-ms in [0, 100]", file=sys.stderr)
         return 2
-    res = evaluate_policy(
-        desc,
-        act,
-        terrain=args.terrain,
-        episodes=args.episodes,
-        seed=args.seed,
-        difficulty=args.difficulty,
-        latency_ms=args.latency_ms,
-        dynamics=args.dynamics,
-    )
+    if args.model != "builtin" and args.terrain != "flat":
+        print(f"unilegs-eval: --model {args.model} runs on flat ground only (drop --terrain)", file=sys.stderr)
+        return 2
+    try:
+        res = evaluate_policy(
+            desc,
+            act,
+            terrain=args.terrain,
+            episodes=args.episodes,
+            seed=args.seed,
+            difficulty=args.difficulty,
+            latency_ms=args.latency_ms,
+            dynamics=args.dynamics,
+            model=args.model,
+        )
+    except (DescriptionError, ValueError) as e:  # a model file that does not fit the robot: one line
+        print(f"unilegs-eval: {e}", file=sys.stderr)
+        return 2
     where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
+    if args.model != "builtin":
+        where += f", model {args.model}"
     extra = "".join(
         [
             f", latency {args.latency_ms:g} ms" if args.latency_ms else "",
             f", {args.dynamics} dynamics" if args.dynamics != "nominal" else "",
         ]
     )
-    res.update(terrain=args.terrain, difficulty=args.difficulty, latency_ms=args.latency_ms, dynamics=args.dynamics)
+    res.update(
+        terrain=args.terrain,
+        difficulty=args.difficulty,
+        latency_ms=args.latency_ms,
+        dynamics=args.dynamics,
+        model=args.model,
+    )
     print(format_result(f"{desc.name} teacher {args.checkpoint} on {where}{extra}", res))
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=2))

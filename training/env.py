@@ -44,7 +44,7 @@ from unilegs.contract import (
     pd_torque,
     projected_gravity,
 )
-from unilegs.mjcf import build_model, home_qpos
+from unilegs.mjcf import home_qpos, load_model
 from unilegs.robot import RobotDescription
 from unilegs.training.commands import CommandSampler
 from unilegs.training.families import family_config, training_variants
@@ -75,7 +75,13 @@ class LocomotionEnv(VecEnv):
     """
 
     def __init__(
-        self, desc: RobotDescription, cfg: dict, num_envs: int | None = None, seed: int = 0, device: str = "cpu"
+        self,
+        desc: RobotDescription,
+        cfg: dict,
+        num_envs: int | None = None,
+        seed: int = 0,
+        device: str = "cpu",
+        model: str = "builtin",
     ) -> None:
         env_cfg = cfg["env"]
         self.desc, self.cfg = desc, cfg
@@ -91,23 +97,28 @@ class LocomotionEnv(VecEnv):
 
         # ---- model and batch ---------------------------------------------------------------------------------------
         self.terrain = build_terrain(cfg["terrain"], desc.leg_length, self.rng)
-        self.model = build_model(desc, self.terrain.field, knee_collision=bool(env_cfg["knee_collision"]))
+        knees = bool(env_cfg["knee_collision"])
+        self.model, joint_names = load_model(desc, model, self.terrain.field, knees)  # a file: its own dynamics
         self.batch: Simulator = make_simulator(self.model, self.num_envs, env_cfg)  # [env] engine / device / nthread
         m = self.model
-        self.binding = b = RobotBinding.of(m, desc)
+        self.binding = b = RobotBinding.of(m, desc, joint_names)
+        if b.feet is None:  # rewards, contacts and spawn heights need them
+            raise ValueError(f"model {model!r} has no foot sites named {', '.join(desc.foot_names)}")
         self._qidx, self._vidx, self._aidx = as_index(b.qpos), as_index(b.dof), as_index(b.actuator)
         self._quat_s, self._gyro_s = b.sensors["imu_quat"], b.sensors["imu_gyro"]
         self._feet = b.feet
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
         self.ctrl, self.sensordata = self.batch.bind("ctrl"), self.batch.bind("sensordata")
         self.site_xpos = self.batch.bind("site_xpos")
-        self.home = home_qpos(desc, m)  # the robot's own; an env's is its variant's (self.morph.home)
+        self.home = home_qpos(desc, m, joint_names)  # the robot's own; an env's is its variant's (self.morph.home)
 
         # ---- morphology: the robot itself, or (``[family] enabled``) a variant per env, redrawn at its resets -------
         self.family = family_config(cfg.get("family"))  # a config written before families has none: off
         variants = [v.desc for v in training_variants(desc, self.family)] if self.family.enabled else [desc]
         on = self.batch if self.family.enabled else None
-        self.morph = VariantSlots(variants, desc, m, on, knee_collision=bool(env_cfg["knee_collision"]))
+        if self.family.enabled and model != "builtin":
+            raise ValueError(f"model {model!r}: morphology families vary the builtin model only")
+        self.morph = VariantSlots(variants, desc, m, on, knee_collision=knees, joint_names=joint_names)
         self.variant = np.zeros(self.num_envs, dtype=np.int64)  # each env's index into self.morph.variants
         v0 = self.variant
         # what the env computes from a description, per env (rows: envs)

@@ -103,12 +103,15 @@ def evaluate_policy(
     difficulty: str = "medium",
     latency_ms: float = 0.0,
     dynamics: str = "nominal",
+    model: str = "builtin",
 ) -> dict:
     """Score ``act_fn`` on ``desc``; returns the metric means and a per-command breakdown.
 
     ``commands`` defaults to ``DEFAULT_COMMANDS``; each is run ``episodes`` times (one env each, seeds fixed by
     ``seed``).
-    ``terrain`` / ``difficulty`` / ``latency_ms`` / ``dynamics``: see ``eval_config``.
+    ``terrain`` / ``difficulty`` / ``latency_ms`` / ``dynamics``: see ``eval_config``. ``model``: ``"builtin"``,
+    ``"menagerie"`` or an MJCF path (``unilegs.mjcf.load_model``; flat ground, the file's own joint dynamics unless
+    ``dynamics`` sets them).
     """
     commands = DEFAULT_COMMANDS if commands is None else commands
     cfg = eval_config(terrain, cfg, level, difficulty, latency_ms, dynamics, desc.leg_length)
@@ -118,7 +121,7 @@ def evaluate_policy(
     cmds = np.clip(cmds, lo, hi)
     n = len(cmds)
     cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
-    env = LocomotionEnv(desc, cfg, num_envs=n, seed=seed)
+    env = LocomotionEnv(desc, cfg, num_envs=n, seed=seed, model=model)
     env.commands.resampling = False
     if env.curriculum.grid.field is not None:  # every env on the same level: one difficulty per evaluation
         env.curriculum.levels[:] = min(level, env.curriculum.grid.num_levels - 1)

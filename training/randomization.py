@@ -19,12 +19,25 @@ unless the item says ``distribution = "log_uniform"``;
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 from unilegs.robot import RobotDescription
 from unilegs.training.sim import Simulator
 
 DISTRIBUTIONS = ("uniform", "log_uniform")
+
+
+def floor_geom(model: mujoco.MjModel) -> int:
+    """The ground: the geom named "floor" (ours), else a model file's first plane or height field in the world."""
+    ground = (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD)
+    named = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "floor")
+    if named >= 0:
+        return named
+    found = [g for g in range(model.ngeom) if model.geom_bodyid[g] == 0 and model.geom_type[g] in ground]
+    if not found:
+        raise ValueError("the model has no floor (a plane or height field in the world body)")
+    return found[0]
 
 
 def _on(cfg: dict, key: str) -> bool:
@@ -54,8 +67,8 @@ class DomainRandomizer:
                 raise ValueError(f"[randomization.{item}] a log_uniform range must be positive, got {value['range']}")
         model = batch.model
         n, nsim = desc.num_joints, batch.nsim
-        self.floor = model.geom("floor").id
-        self.trunk = model.body("base").id
+        self.floor = floor_geom(model)
+        self.trunk = int(model.jnt_bodyid[0])  # the free joint's body (every model here has it first)
         self.dofs = np.arange(6, 6 + n) if dofs is None else dofs  # the leg joints' dof addresses
         self.physics_dt = 1.0 / desc.physics_hz
         self.decimation = desc.control_decimation

@@ -42,6 +42,7 @@ class VariantSlots:
         model: mujoco.MjModel,
         batch: Simulator | None,
         knee_collision: bool = True,
+        joint_names: list[str] | None = None,
     ) -> None:
         self.variants, self.batch = list(variants), batch
         v = self.variants
@@ -54,7 +55,7 @@ class VariantSlots:
         self.kd = np.array([d.kd for d in v])
         self.foot_radius = np.array([[leg.foot_radius for leg in d.legs] for d in v])
         self.leg_length = np.array([d.leg_length for d in v])
-        self.home = np.stack([home_qpos(d, model) for d in v])
+        self.home = np.stack([home_qpos(d, model, joint_names) for d in v])  # joint_names: a model file's
         self.joint_desc = np.stack([joint_descriptor(d) for d in v])
         self.base_desc = np.stack([base_descriptor(d) for d in v])
         self.fields: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # name -> (mask of entries, values (V, ...))
