@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from unilegs.checks import OneLineParser
-from unilegs.robot import DescriptionError, available_robots
+from unilegs.robot import available_robots
 from unilegs.training.sim import DEVICES, ENGINES
 from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 
@@ -184,7 +184,7 @@ def eval_main(argv: list[str] | None = None) -> int:
             dynamics=args.dynamics,
             model=args.model,
         )
-    except (DescriptionError, ValueError) as e:  # a model file that does not fit the robot: one line
+    except ValueError as e:  # a model file that does not fit the robot (DescriptionError too): one line
         print(f"unilegs-eval: {e}", file=sys.stderr)
         return 2
     where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"

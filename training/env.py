@@ -144,7 +144,6 @@ class LocomotionEnv(VecEnv):
         self._clearance = self._reward_params.pop("clearance_height")  # x each env's leg length
         tc = cfg["termination"]
         self.min_up_z, self._min_height_frac = float(tc["min_up_z"]), float(tc["min_height_frac"])
-        self.min_height = self._min_height_frac * self.base_height
         init = cfg["randomization"]["init"]
         self.init_joint_noise = float(init["joint_pos"])
         self.init_base_vel = float(init["base_vel"])
@@ -256,8 +255,8 @@ class LocomotionEnv(VecEnv):
         reward, terms = self.reward_fn(rs)
         cmd_xy = self.commands.commands[:, :2]
         speed = np.linalg.norm(cmd_xy, axis=1)
-        along = np.sum(st["lin_vel"][:, :2] * cmd_xy, axis=1) / np.maximum(speed, 1e-9)
-        self.episode_progress += np.where(speed > 0, along, 0.0) * self.dt
+        along = np.sum(st["lin_vel"][:, :2] * cmd_xy, axis=1) / np.maximum(speed, 1e-9)  # 0 without a command
+        self.episode_progress += along * self.dt
         self.episode_commanded += speed * self.dt
         self.dq_prev = st["dq"]
 
@@ -320,7 +319,7 @@ class LocomotionEnv(VecEnv):
     def terminated(self, st: dict) -> np.ndarray:
         """Fall detection: trunk tilted past ``min_up_z`` or trunk lower than ``min_height_frac`` x stand height."""
         up_z = -st["gravity"][:, 2]
-        return (up_z < self.min_up_z) | (st["base_height"] < self.min_height)
+        return (up_z < self.min_up_z) | (st["base_height"] < self._min_height_frac * self.base_height)
 
     @property
     def obs_dims(self) -> dict[str, int]:
@@ -489,7 +488,6 @@ class LocomotionEnv(VecEnv):
         self.default_pose[ids], self.env_init_action[ids] = mo.default_pose[which], mo.init_action[which]
         self.env_mapping.q_center[ids], self.env_mapping.q_range[ids] = mo.q_center[which], mo.q_range[which]
         self.base_height[ids] = mo.base_height[which]
-        self.min_height[ids] = self._min_height_frac * mo.base_height[which]
         self.kp[ids, 0], self.kd[ids, 0] = mo.kp[which], mo.kd[which]
         self.foot_radius[ids], self.leg_length[ids] = mo.foot_radius[which], mo.leg_length[which]
 
