@@ -89,12 +89,15 @@ def main() -> None:
     p.add_argument("--preset", default="cpu")
     p.add_argument("--epochs", type=int, default=None, help="PPO epochs (default: the preset's)")
     p.add_argument("--minibatches", type=int, default=None, help="PPO mini-batches (default: the preset's)")
+    p.add_argument("--critic-frames", type=int, default=None, help="actor frames the critic sees (default: preset's)")
     p.add_argument("--engine", default="batch", choices=("batch", "warp"))
     p.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
     args = p.parse_args()
     over: dict = {"terrain": {"kind": args.terrain}, "env": {"engine": args.engine, "device": args.device}}
     if args.envs:
         over["env"]["num_envs"] = args.envs
+    if args.critic_frames is not None:
+        over["env"]["critic_frames"] = args.critic_frames
     alg = {k: v for k, v in (("num_learning_epochs", args.epochs), ("num_mini_batches", args.minibatches)) if v}
     if alg:
         over["algorithm"] = alg
@@ -104,7 +107,8 @@ def main() -> None:
         f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, engine {args.engine} on {args.device}, "
         f"preset {args.preset}, "
         f"terrain {args.terrain}, envs {cfg['env']['num_envs']}, {cfg['actor']['hidden_dims']} nets, PPO "
-        f"{a['num_learning_epochs']} epochs x {a['num_mini_batches']} mini-batches, {args.iterations} iterations, "
+        f"{a['num_learning_epochs']} epochs x {a['num_mini_batches']} mini-batches, critic sees "
+        f"{cfg['env']['critic_frames'] or 'all'} actor frames, {args.iterations} iterations, "
         f"medians of {args.repeats}"
     )
     for robot in args.robots:

@@ -92,6 +92,8 @@ class LocomotionEnv(VecEnv):
         self.dt = 1.0 / desc.control_hz
         self.decimation = desc.control_decimation
         self.episode_length_s = float(env_cfg["episode_length_s"])
+        # the newest actor frames the critic sees (0: all H); it has the true state, so history mostly adds FLOPs
+        self.critic_frames = int(env_cfg.get("critic_frames", 0))  # a config written before this key: all
         self.max_episode_length = int(round(self.episode_length_s / self.dt))
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
 
@@ -421,7 +423,8 @@ class LocomotionEnv(VecEnv):
             if len(reset_ids):
                 self.history.reset(frame[reset_ids], reset_ids)
         policy = self.history.flat().copy()  # storage keeps references: never hand out a buffer we overwrite
-        critic = np.concatenate([policy, self._privileged().astype(np.float32)], axis=1)
+        seen = policy if self.critic_frames <= 0 else policy[:, -self.critic_frames * self.layout.frame_size :]
+        critic = np.concatenate([seen, self._privileged().astype(np.float32)], axis=1)
         self._obs = TensorDict(
             {"policy": torch.from_numpy(policy), "critic": torch.from_numpy(critic)}, batch_size=[self.num_envs]
         )

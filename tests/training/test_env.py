@@ -41,13 +41,30 @@ def test_shapes_and_groups(go2):
     obs = env.get_observations()
     layout = ObservationLayout(go2.num_joints)
     assert obs["policy"].shape == (8, layout.size) == (8, 225)
-    assert obs["critic"].shape[0] == 8 and obs["critic"].shape[1] > layout.size
-    assert torch.equal(obs["critic"][:, : layout.size], obs["policy"])  # the critic sees the actor's input too
+    f = layout.frame_size
+    assert obs["critic"].shape[0] == 8 and obs["critic"].shape[1] > f
+    assert torch.equal(obs["critic"][:, :f], obs["policy"][:, -f:])  # the preset's critic: the newest actor frame
     assert env.max_episode_length == 1000 and env.decimation == 4
     o, r, d, ex = env.step(torch.zeros(8, 12))
     assert r.shape == (8,) and d.shape == (8,) and ex["time_outs"].shape == (8,)
     assert all(k.startswith(("reward/", "metrics/", "terrain/")) for k in ex["log"])
     assert "reward/lin_vel_tracking" in ex["log"] and "reward/power_distribution" in ex["log"]
+
+
+def test_critic_frames_selects_the_newest_actor_frames(go2):
+    layout = ObservationLayout(go2.num_joints)
+    whole = LocomotionEnv(go2, small_cfg(env={"critic_frames": 0}), seed=3)
+    two = LocomotionEnv(go2, small_cfg(env={"critic_frames": 2}), seed=3)
+    for _ in range(3):  # after a few steps the history's frames differ from one another
+        a = torch.full((8, 12), 0.3)
+        ow, _, _, _ = whole.step(a)
+        o2, _, _, _ = two.step(a)
+    f, privileged = layout.frame_size, ow["critic"].shape[1] - layout.size
+    assert torch.equal(ow["critic"][:, : layout.size], ow["policy"])  # 0: the whole history
+    assert o2["critic"].shape[1] == 2 * f + privileged
+    assert torch.equal(o2["critic"][:, : 2 * f], o2["policy"][:, -2 * f :])  # oldest first, as the history
+    assert not torch.equal(o2["policy"][:, -2 * f : -f], o2["policy"][:, -f:])
+    assert torch.equal(o2["critic"][:, 2 * f :], ow["critic"][:, layout.size :])  # the privileged part unchanged
 
 
 def test_same_seed_same_rollout_other_seed_differs(go2):
