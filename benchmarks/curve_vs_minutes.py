@@ -61,7 +61,7 @@ def main() -> None:
             i = np.searchsorted(mins, t, side="right") - 1
             row.append(f"{smooth(vals)[i]:.3f}" if i >= 0 and mins[-1] >= t - 1e-9 else "-")
         print(f"{t:7.1f} | " + " | ".join(row))
-    for lab, (mins, vals) in zip(labels, curves):
+    for lab, (mins, vals) in zip(labels, curves, strict=True):
         print(f"{lab}: {len(mins)} iterations in {mins[-1]:.1f} min, final {args.metric} {smooth(vals)[-1]:.3f}")
     if args.plot:
         import matplotlib
@@ -70,7 +70,7 @@ def main() -> None:
         import matplotlib.pyplot as plt
 
         fig, ax = plt.subplots(figsize=(6, 4))
-        for lab, (mins, vals) in zip(labels, curves):
+        for lab, (mins, vals) in zip(labels, curves, strict=True):
             ax.plot(mins, smooth(vals), label=lab)
         ax.set_xlabel("training minutes (wall clock)")
         ax.set_ylabel(f"{args.metric} (20-iteration mean)")
