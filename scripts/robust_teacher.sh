@@ -14,8 +14,10 @@ if [ -d "$run" ] && ls "$run"/model_*.pt >/dev/null 2>&1; then
   unilegs-train teacher --robot "$robot" --resume --iterations 100000 --max-minutes "$minutes" --out "$run" \
     2>&1 | tee -a "$run.log"
 else
+  # entropy 0.001 (the cpu preset's 0.005 is for learning a gait from scratch): in the first two fine-tunes at 0.005
+  # the action std doubled (go2 0.21 -> 0.36, a1 0.14 -> 0.29) while training tracking stayed flat
   unilegs-train teacher --robot "$robot" --preset cpu --iterations 100000 --max-minutes "$minutes" --init "$flat" \
-    --out "$run" 2>&1 | tee "$run.log"
+    --set algorithm.entropy_coef=0.001 --out "$run" 2>&1 | tee "$run.log"
 fi
 unilegs-train pack --run "$run" --out "$out"
 cp "$run.log" "$out/train.log"

@@ -3,7 +3,7 @@
 Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``distill_cli.py``.
 
     unilegs-train teacher --robot a1 [--preset cpu|paper] [--iterations N] [--max-minutes M] [--resume]
-                          [--terrain flat|mixed|TILE] [--out DIR] [--seed S] [--envs N]
+                          [--terrain flat|mixed|TILE] [--out DIR] [--seed S] [--envs N] [--set SECTION.KEY=VALUE]
                           [--engine batch|warp] [--device cpu|cuda]
     unilegs-train plot --runs DIR [DIR ...] [--out PNG] [--tag Train/mean_reward]
     unilegs-eval teacher --robot a1 --checkpoint PATH [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard]
@@ -41,6 +41,13 @@ def _train_parser() -> argparse.ArgumentParser:
     t.add_argument("--engine", choices=ENGINES, default=None, help="simulator (default: the preset's, batch)")
     t.add_argument("--device", choices=DEVICES, default=None, help="warp's and PPO's device (default: cpu)")
     t.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override one config value (repeatable; TOML values), e.g. --set algorithm.entropy_coef=0.001",
+    )
+    t.add_argument(
         "--max-minutes",
         type=float,
         default=None,
@@ -65,11 +72,14 @@ def _train_parser() -> argparse.ArgumentParser:
 def train_main(argv: list[str] | None = None) -> int:
     args = _train_parser().parse_args(argv)
     if args.cmd == "teacher":
+        from unilegs.training.presets import deep_merge, parse_set
         from unilegs.training.train import train
 
         env = {k: v for k, v in (("num_envs", args.envs), ("engine", args.engine), ("device", args.device)) if v}
-        over = {"env": env} if env else None
         try:
+            if args.set and args.resume:
+                raise ValueError("--set with --resume: a resumed run keeps its config.toml (start a new --out)")
+            over = deep_merge(parse_set(args.set), {"env": env} if env else {}) or None
             run = train(
                 args.robot,
                 args.preset,

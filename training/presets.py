@@ -73,6 +73,28 @@ class ConfigError(ValueError):
     """A training config key that does not exist, or a value of the wrong type; the message names the key."""
 
 
+def parse_set(items: list[str]) -> dict:
+    """``["algorithm.entropy_coef=0.001", 'terrain.kind="rough"']`` -> the nested overrides dict. Values are TOML
+    (numbers, booleans, quoted strings, arrays); a bare word that is not TOML is taken as a string."""
+    over: dict = {}
+    for item in items:
+        key, eq, text = item.partition("=")
+        path = key.strip().split(".")
+        if not eq or not all(path):
+            raise ConfigError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. algorithm.entropy_coef=0.001")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        node = over
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"--set {item!r}: {part} was given a value above")
+        node[path[-1]] = value
+    return over
+
+
 RUN_KEYS = {
     "preset": str,
     "robot": str,

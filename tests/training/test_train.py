@@ -200,3 +200,39 @@ def test_init_refuses_a_file_that_is_no_teacher_checkpoint(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "not a readable teacher checkpoint" in err and "Traceback" not in err and len(err.splitlines()) == 1
     assert not list((tmp_path / "run").glob("model_*.pt"))
+
+
+def test_set_overrides_one_value_and_is_recorded(tmp_path):
+    out = tmp_path / "run"
+    argv = ["teacher", "--robot", "go2", "--terrain", "flat", "--envs", "4", "--iterations", "1", "--out", str(out)]
+    sets = ["--set", "algorithm.entropy_coef=0.002", "--set", "env.critic_frames=2", "--set", "terrain.kind='flat'"]
+    assert train_main([*argv, *sets]) == 0
+    cfg = tomllib.loads((out / "config.toml").read_text())
+    assert cfg["algorithm"]["entropy_coef"] == 0.002 and cfg["env"]["critic_frames"] == 2
+    assert cfg["env"]["num_envs"] == 4  # --envs and --set merge
+
+
+@pytest.mark.parametrize(
+    ("item", "says"),
+    [
+        ("algorithm.entropy_coeff=0.1", "entropy_coeff"),  # no such key
+        ("algorithm.entropy_coef=lots", "entropy_coef"),  # a string for a number
+        ("entropy_coef", "SECTION.KEY=VALUE"),
+        ("algorithm..x=1", "SECTION.KEY=VALUE"),
+    ],
+)
+def test_set_refuses_bad_items_in_one_line_and_writes_nothing(tmp_path, capsys, item, says):
+    out = tmp_path / "run"
+    argv = ["teacher", "--robot", "go2", "--terrain", "flat", "--envs", "4", "--iterations", "1", "--out", str(out)]
+    assert train_main([*argv, "--set", item]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_set_with_resume_is_refused(run_dir, capsys):
+    before = sorted(p.name for p in run_dir.iterdir())
+    argv = ["teacher", "--robot", "go2", "--out", str(run_dir), "--resume", "--set", "algorithm.entropy_coef=0.0"]
+    assert train_main(argv) == 2
+    assert "--set with --resume" in capsys.readouterr().err
+    assert sorted(p.name for p in run_dir.iterdir()) == before
