@@ -351,6 +351,7 @@ class LocomotionEnv(VecEnv):
             "foot_height": foot_pos[..., 2] - self.foot_radius[ids] - foot_ground,
             "contact": self.binding.contact(self.sensordata[ids]),
             "base_height": base[:, 2] - ground_base,
+            "base_pos": base.copy(),  # world frame; a copy: the batch's qpos moves on
         }
 
     def _scan_points(self, quat: np.ndarray, base: np.ndarray, which: np.ndarray | slice = slice(None)) -> np.ndarray:

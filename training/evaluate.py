@@ -130,6 +130,7 @@ def evaluate_policy(
     env.set_commands(np.arange(n), cmds)
     active = np.ones(n, dtype=bool)
     fell = np.zeros(n, dtype=bool)
+    fell_on = np.full(n, "", dtype=object)
     ret, steps = np.zeros(n), np.zeros(n)
     lin_err, yaw_err, track = np.zeros(n), np.zeros(n), np.zeros(n)
     obs = env.get_observations()["policy"].numpy()
@@ -148,7 +149,10 @@ def evaluate_policy(
             track += np.exp(-4.0 * e**2) * w
             steps += w
             d = done.numpy() > 0
-            fell |= d & active & ~(extras["time_outs"].numpy() > 0)
+            now = d & active & ~(extras["time_outs"].numpy() > 0)
+            if now.any():  # where it fell (the tile under the trunk), not where it started
+                fell_on[now] = env.terrain.type_at(st["base_pos"][now, 0], st["base_pos"][now, 1])
+            fell |= now
             active &= ~d
             obs = out["policy"].numpy()
             if not active.any():
@@ -165,6 +169,7 @@ def evaluate_policy(
     result: dict[str, Any] = {k: float(v.mean()) for k, v in per_env.items() if k != "fall"}
     result["fall_rate"] = float(fell.mean())
     result["episodes"] = n
+    result["falls_by_terrain"] = {t: int(np.sum(fell_on == t)) for t in sorted(set(fell_on[fell]))}
     result["per_command"] = [
         {
             "command": list(map(float, c)),
@@ -225,8 +230,11 @@ def format_result(name: str, res: dict) -> str:
         f"  yaw-rate error        {res['yaw_rate_error']:.3f} rad/s",
         f"  lin-vel tracking      {res['tracking']:.3f} of its maximum",
         f"  fall rate             {res['fall_rate']:.3f}",
-        "  per command (vx, vy, wz): return / lin err / yaw err / tracking / falls",
     ]
+    if res.get("falls_by_terrain"):
+        where = ", ".join(f"{t} {k}" for t, k in res["falls_by_terrain"].items())
+        lines.append(f"  falls, by the tile under the trunk: {where}")
+    lines.append("  per command (vx, vy, wz): return / lin err / yaw err / tracking / falls")
     for c in res["per_command"]:
         v = ", ".join(f"{x:+.2f}" for x in c["command"])
         lines.append(

@@ -127,6 +127,16 @@ class TerrainGrid:
     def num_cols(self) -> int:
         return len(self.col_types)
 
+    def type_at(self, x: np.ndarray, y: np.ndarray) -> list[str]:
+        """The tile type under each world point (1-D arrays); "border" outside the grid, "flat" on a plane."""
+        if self.field is None:
+            return ["flat"] * len(x)
+        half = self.tile_size / 2
+        col = np.floor((np.asarray(y) - self.centers[0, 0, 1] + half) / self.tile_size).astype(np.int64)
+        lvl = np.floor((np.asarray(x) - self.centers[0, 0, 0] + half) / self.tile_size).astype(np.int64)
+        inside = (col >= 0) & (col < self.num_cols) & (lvl >= 0) & (lvl < self.num_levels)
+        return [self.col_types[c] if ok else "border" for c, ok in zip(col, inside, strict=True)]
+
     def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Ground height under world points (any shape), bilinear between the height field's vertices."""
         if self.field is None:

@@ -84,6 +84,17 @@ def test_curriculum_rule():
     assert sp.shape == (4, 3) and np.all(np.abs(sp[:, :2] - grid.centers[cur.levels, cur.cols]) <= 0.5 + 1e-9)
 
 
+def test_type_at_names_the_tile_under_a_point():
+    grid = build_terrain(tcfg(), 0.4, np.random.default_rng(0))
+    c = grid.centers  # (levels, cols, 2)
+    half = grid.tile_size / 2
+    x = np.array([c[0, 0, 0], c[2, 2, 0] + 0.9 * half, c[-1, -1, 0], c[0, 0, 0] - half - 0.1, c[0, 1, 0]])
+    y = np.array([c[0, 0, 1], c[2, 2, 1] - 0.9 * half, c[-1, -1, 1], c[0, 0, 1], c[0, 1, 1] - half - 1e-3])
+    t = grid.col_types
+    assert grid.type_at(x, y) == [t[0], t[2], t[-1], "border", t[0]]  # the last: just across the edge of column 1
+    assert build_terrain(tcfg(kind="flat"), 0.4, np.random.default_rng(0)).type_at(x[:2], y[:2]) == ["flat"] * 2
+
+
 def test_flat_is_a_plane():
     grid = build_terrain(tcfg(kind="flat"), 0.4, np.random.default_rng(0))
     assert grid.field is None and np.all(grid.height_at(np.ones(3), np.zeros(3)) == 0)

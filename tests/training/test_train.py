@@ -102,6 +102,22 @@ def test_eval_on_a_tiny_budget(run_dir, capsys):
     assert 0.4 < walk["lin_vel_error"] < 0.6
 
 
+def test_eval_says_on_which_tile_each_fall_happened():
+    desc = load_robot("go2")
+    lopsided = np.where(np.arange(desc.num_joints) // 3 % 2, 1.0, -1.0).astype(np.float32)  # left legs out: it rolls
+
+    def limp(obs):
+        return np.tile(lopsided, (len(obs), 1))
+
+    cmds = tuple((0.5, 0.0, 0.0) for _ in range(5))
+    res = evaluate_policy(desc, limp, terrain="mixed", episodes=2, commands=cmds)
+    falls = res["falls_by_terrain"]
+    assert res["fall_rate"] > 0.5 and sum(falls.values()) == round(res["fall_rate"] * res["episodes"])
+    grid_types = set(load_config("cpu")["terrain"]["proportions"])
+    assert set(falls) <= grid_types | {"border"} and len(falls) >= 3  # 10 envs over the grid's columns
+    assert evaluate_policy(desc, limp, episodes=1, commands=cmds[:1])["falls_by_terrain"] == {"flat": 1}
+
+
 def test_eval_cli(run_dir, capsys, monkeypatch):
     import unilegs.training.evaluate as ev
 
