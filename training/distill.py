@@ -13,9 +13,12 @@ Read top to bottom, one run is:
    from every robot and averages the per-robot MSE (the paper's 1/N sum over morphologies), AdamW with a cosine
    learning-rate schedule, gradient clipping, early stopping on a held-out validation split.
 3. ``dagger`` (beyond the paper): the student drives, the teachers label the states it visits, the labels are added to
-   the data, the student is trained again; it fixes the drift of pure behaviour cloning.
-4. ``normalized_rewards``: each student's evaluation return divided by that robot's teacher return under identical
-   seeds, commands and terrain (the paper's Table III), Go2 included as the zero-shot test robot.
+   the data, the student is trained again; it fixes the drift of pure behaviour cloning. The student drives each env
+   with that env's own variant's descriptor (``VariantStudent``), the one its samples are stored with.
+4. ``normalized_rewards``: each student's evaluation return divided by the return of the teacher of that row's robot
+   on the same robot, model, seeds, commands and terrain (the paper's Table III): the training robots, Go2 as the
+   zero-shot test robot, and on request (``TableRow``) held-out variants of the training families and robots on a
+   model file (Menagerie's Go2).
 """
 
 from __future__ import annotations
@@ -217,7 +220,7 @@ def rollout_pairs(
     with torch.inference_mode():
         while have < pairs:
             label = np.asarray(labeller(obs), dtype=np.float32)
-            drive = label if driver is labeller else np.asarray(driver(obs), dtype=np.float32)
+            drive = label if driver is labeller else np.asarray(_drive(driver, obs, env), dtype=np.float32)
             obs_buf.append(obs.copy())
             act_buf.append(np.clip(label, -1.0, 1.0))
             var_buf.append(env.variant.copy())  # the variant each env ran when this observation was taken
@@ -235,6 +238,13 @@ def rollout_pairs(
         env.morph.base_desc.astype(np.float32),
         env.morph.joint_desc.astype(np.float32),
     )
+
+
+def _drive(driver, obs: np.ndarray, env) -> np.ndarray:
+    """The driver's actions for ``obs``; a ``VariantStudent`` also gets each env's own variant's descriptors."""
+    if isinstance(driver, VariantStudent):
+        return driver(obs, *env.variant_descriptors())
+    return driver(obs)
 
 
 def with_engine(cfg: dict, engine: str | None = None, device: str | None = None) -> dict:
@@ -407,6 +417,23 @@ def student_act_fn(model: nn.Module, desc: RobotDescription):
     return numpy_act_fn(RobotPolicy(model, desc).eval())
 
 
+class VariantStudent:
+    """A student driving a training env (DAgger's rollouts): each env's observation goes in with the descriptors of
+    the robot that env runs now (``env.variant_descriptors()``, which ``rollout_pairs`` passes). Why not
+    ``student_act_fn``: with ``[family] enabled`` a teacher's envs run many variants of its robot, and one baked-in
+    descriptor would steer every variant as if it were the robot itself, unlike the labels' descriptors."""
+
+    def __init__(self, model: nn.Module, num_joints: int) -> None:
+        self.model, self.num_joints = model.eval(), num_joints
+
+    def __call__(self, obs: np.ndarray, base_desc: np.ndarray, joint_desc: np.ndarray) -> np.ndarray:
+        with torch.inference_mode():
+            base, joints = split_observation(torch.as_tensor(obs, dtype=torch.float32), self.num_joints)
+            bd = torch.as_tensor(base_desc, dtype=torch.float32)
+            jd = torch.as_tensor(joint_desc, dtype=torch.float32)
+            return self.model(base, joints, bd, jd).numpy()
+
+
 def dagger(
     model: nn.Module,
     datasets: list[RobotData],
@@ -434,7 +461,7 @@ def dagger(
             desc, teacher, cfg = load_teacher(ckpt)
             new = rollout_pairs(
                 desc,
-                student_act_fn(model, desc),
+                VariantStudent(model, desc.num_joints),  # each env's own variant's descriptors
                 teacher,
                 pairs,
                 num_envs,
@@ -459,51 +486,134 @@ def dagger(
 
 
 # ---- 4. Table III ---------------------------------------------------------------------------------------------------
+ROW_KINDS = ("train", "held_out", "test", "model")  # the table's sections, in order
+ROBOT_NAMES = {
+    "a1": "A1",
+    "aliengo": "Aliengo",
+    "anymal": "ANYmal",
+    "hexapod": "6-legged",
+    "octopod": "8-legged",
+    "go2": "Go2 (test)",
+}
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """One row of Table III: ``desc`` on ``model``, students and the teacher of ``robot`` scored alike on it.
+
+    ``kind``: "train" (a training robot), "test" (the zero-shot test robot), "held_out" (held-out variant ``variant``
+    of a training robot's family: ``desc`` is the variant) or "model" (``robot`` on a model file, ``model``
+    "menagerie" or an MJCF path). The normaliser is always ``robot``'s teacher run on the same ``desc`` and ``model``,
+    so a row measures what the student loses against the teacher there, not what the model gap costs both."""
+
+    key: str
+    robot: str
+    kind: str
+    desc: RobotDescription
+    model: str = "builtin"
+    variant: int | None = None
+
+
+def robot_row(robot: str, desc: RobotDescription) -> TableRow:
+    return TableRow(robot, robot, "test" if robot == TEST_ROBOT else "train", desc)
+
+
+def held_out_rows(robot: str, desc: RobotDescription, family_table: dict | None, where: str) -> list[TableRow]:
+    """The rows of the held-out variants of the family ``family_table`` (the ``[family]`` of ``robot``'s teacher,
+    read from ``where``) describes; one-line ``ValueError`` when that teacher trained on no family."""
+    from unilegs.training.families import family_config, held_out_variants
+    from unilegs.training.presets import ConfigError
+
+    try:
+        fc = family_config(family_table)
+    except ConfigError as e:  # it names the key, not the file
+        raise ValueError(f"{robot}: {where}: {e}") from None
+    if not fc.enabled:
+        raise ValueError(
+            f"{robot}: its teacher did not train on a morphology family ([family] enabled is not true in {where}), "
+            "so it has no held-out variants"
+        )
+    if fc.held_out_count == 0:
+        raise ValueError(
+            f"{robot}: its teacher's family has no held-out variants ([family] held_out_count = 0 in {where})"
+        )
+    return [
+        TableRow(f"{robot}#held_out{v.index}", robot, "held_out", v.desc, variant=v.index)
+        for v in held_out_variants(desc, fc)
+    ]
+
+
+def model_row(robot: str, desc: RobotDescription, model: str) -> TableRow:
+    """The row of ``robot`` on a model file, checked now (one env built on it): a missing or foreign file, joints or
+    feet it lacks give their one-line ``ValueError`` before any evaluation runs."""
+    from unilegs.training.env import LocomotionEnv
+    from unilegs.training.evaluate import eval_config
+
+    LocomotionEnv(desc, eval_config("flat", leg_length=desc.leg_length), num_envs=1, model=model)
+    return TableRow(f"{robot}@{model}", robot, "model", desc, model)
+
+
 def normalized_rewards(
     students: dict[str, nn.Module],
-    teachers: dict[str, str],
-    robots: list[str],
+    teachers: dict,
+    rows: list[TableRow],
     episodes: int = 2,
     seed: int = 0,
     terrain: str = "flat",
+    difficulty: str = "medium",
 ) -> dict:
-    """{robot: {"teacher_return": .., "<student>": normalized, "<student>_return": ..}} under identical conditions."""
-    from unilegs.training.evaluate import evaluate_policy, load_teacher
+    """{row key: {"teacher_return": .., "<student>": normalized, "<student>_return": .., ...}}: every student and the
+    row's teacher (``teachers[row.robot]``, an act_fn) on the row's description and model, with the same seeds,
+    commands, initial states, terrain and ``difficulty`` (``evaluate.evaluate_policy``)."""
+    from unilegs.training.evaluate import evaluate_policy
 
+    conditions = {"terrain": terrain, "difficulty": difficulty, "episodes": episodes, "seed": seed}
     table: dict[str, dict] = {}
-    for robot in robots:
-        desc, teacher, _ = load_teacher(teachers[robot])
-        t = evaluate_policy(desc, teacher, terrain=terrain, episodes=episodes, seed=seed)
-        row = {"teacher_return": t["return"], "teacher_fall_rate": t["fall_rate"]}
+    for row in rows:
+        t = evaluate_policy(row.desc, teachers[row.robot], model=row.model, **conditions)
+        out = {"robot": row.robot, "kind": row.kind, "model": row.model, "variant": row.variant, **conditions}
+        out |= {"teacher_return": t["return"], "teacher_fall_rate": t["fall_rate"]}
         for name, model in students.items():
-            s = evaluate_policy(desc, student_act_fn(model, desc), terrain=terrain, episodes=episodes, seed=seed)
-            row[name] = s["return"] / t["return"] if t["return"] > 0 else float("nan")
-            row[f"{name}_return"] = s["return"]
-            row[f"{name}_fall_rate"] = s["fall_rate"]
-        table[robot] = row
+            act = student_act_fn(model, row.desc)  # the row's own descriptor: a variant's for a variant
+            s = evaluate_policy(row.desc, act, model=row.model, **conditions)
+            out[name] = s["return"] / t["return"] if t["return"] > 0 else float("nan")
+            out[f"{name}_return"] = s["return"]
+            out[f"{name}_fall_rate"] = s["fall_rate"]
+        table[row.key] = out
     return table
 
 
+def row_kind(key: str, row: dict) -> str:
+    """A row's section; tables written before the row kinds have robots only."""
+    return row.get("kind") or ("test" if key == TEST_ROBOT else "train")
+
+
+def row_label(key: str, row: dict) -> str:
+    """The Morphology column: "A1", "A1 held-out 3", "Go2 (test), Menagerie model", "A1, a1.xml model"."""
+    robot = row.get("robot", key)
+    name, kind = ROBOT_NAMES.get(robot, robot), row_kind(key, row)
+    if kind == "held_out":
+        return f"{name} held-out {row['variant']}"
+    if kind == "model":
+        return f"{name}, {'Menagerie' if row['model'] == 'menagerie' else Path(row['model']).name} model"
+    return name
+
+
 def format_table(table: dict, students: list[str]) -> str:
-    """The paper's Table III as Markdown, training average and the zero-shot test robot separated."""
-    names = {
-        "a1": "A1",
-        "aliengo": "Aliengo",
-        "anymal": "ANYmal",
-        "hexapod": "6-legged",
-        "octopod": "8-legged",
-        "go2": "Go2 (test)",
-    }
+    """The paper's Table III as Markdown: training robots and their average, held-out variants and theirs, then the
+    zero-shot test robot and the robots on model files."""
     head = "| Morphology | Teacher | " + " | ".join(f"STU ({s})" for s in students) + " |"
     lines = [head, "|---" * (2 + len(students)) + "|"]
-    train = [r for r in table if r != TEST_ROBOT]
-    for r in train:
-        lines.append(f"| {names.get(r, r)} | 1.0000 | " + " | ".join(f"{table[r][s]:.4f}" for s in students) + " |")
-    if train:
-        avg = [np.mean([table[r][s] for r in train]) for s in students]
-        lines.append("| *Average (training)* | 1.0000 | " + " | ".join(f"{a:.4f}" for a in avg) + " |")
-    if TEST_ROBOT in table:
-        lines.append(
-            f"| {names[TEST_ROBOT]} | 1.0000 | " + " | ".join(f"{table[TEST_ROBOT][s]:.4f}" for s in students) + " |"
-        )
+
+    def line(label: str, values) -> str:
+        return f"| {label} | 1.0000 | " + " | ".join(f"{v:.4f}" for v in values) + " |"
+
+    section = {k: [key for key in table if row_kind(key, table[key]) == k] for k in ROW_KINDS}
+    for kind, average in (("train", "*Average (training)*"), ("held_out", "*Average (held-out variants)*")):
+        for key in section[kind]:
+            lines.append(line(row_label(key, table[key]), [table[key][s] for s in students]))
+        if section[kind]:
+            lines.append(line(average, [np.mean([table[key][s] for key in section[kind]]) for s in students]))
+    for key in section["test"] + section["model"]:
+        lines.append(line(row_label(key, table[key]), [table[key][s] for s in students]))
     return "\n".join(lines)

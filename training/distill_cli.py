@@ -8,10 +8,18 @@
     unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-rounds 2   # rounds: preset's
     unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-epochs 10  # retraining per round
     unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt [--teachers models/teachers]
-                         [--episodes 2] [--out runs/distill/table3]
+                         [--episodes 2] [--seed S] [--out runs/distill/table3]
+                         [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard]
+                         [--held-out [ROBOT ...]] [--model [ROBOT=]menagerie|MODEL.xml ...]
 
 Teachers are found as the newest ``model_*.pt`` in ``<teachers>/<robot>`` or ``<teachers>/<robot>-cpu`` (default
 ``models/teachers``, where ``unilegs-train pack`` puts them), or given as ``--teacher robot=path``.
+
+Table III's rows: the training robots and Go2 (the zero-shot test robot) on their builtin models, always;
+``--held-out`` adds the held-out variants of training robots' families (the ``[family]`` of each robot's teacher:
+``families.held_out_variants``), ``--model`` a robot (Go2 by default) on a model file. Every row is normalised by
+the teacher of its robot evaluated on the same description (the variant) and model, with the same seeds, commands,
+initial states and terrain as the students (``evaluate.evaluate_policy``).
 """
 
 from __future__ import annotations
@@ -229,51 +237,163 @@ def student_main(args) -> int:
 
 
 def eval_parser(sub) -> None:
+    from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
+
     e = sub.add_parser("student", help="normalized reward of students vs teachers (the paper's Table III)")
     e.add_argument("--students", nargs="+", required=True, help="student checkpoints (.pt)")
     _teacher_args(e)
-    e.add_argument("--episodes", type=int, default=2)
+    e.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    e.add_argument(
+        "--terrain",
+        choices=TERRAIN_KINDS,
+        default="flat",
+        help="flat, mixed (every tile type) or one tile type, at --difficulty (default flat)",
+    )
+    e.add_argument(
+        "--difficulty",
+        choices=tuple(DIFFICULTY),
+        default="medium",
+        help="fixed terrain difficulty; medium = slopes 15 deg, steps 0.15 x leg, rough 4 cm, gaps 0.3 m",
+    )
+    e.add_argument(
+        "--model",
+        action="append",
+        default=[],
+        metavar="[ROBOT=]MODEL",
+        help=f"add a row for ROBOT (default {TEST_ROBOT}) on a model file: menagerie (MuJoCo Menagerie's own, found "
+        "through MENAGERIE_ROOT) or an MJCF path (joints by name, its own joint dynamics); normalised by ROBOT's "
+        "teacher on the same model; flat terrain only; repeatable",
+    )
+    e.add_argument(
+        "--held-out",
+        nargs="*",
+        choices=TRAIN_ROBOTS,
+        metavar="ROBOT",
+        help="add rows for the held-out variants of these training robots' families (none named: every training "
+        "robot with a teacher), each normalised by its robot's teacher on the same variant; the family is the "
+        "[family] table of that teacher's config.toml, which must have enabled = true",
+    )
     e.add_argument("--out", default="runs/distill/table3", help="writes <out>.md, <out>.json and <out>.png")
 
 
 def eval_student_main(args) -> int:
-    students = {}
+    """Table III; a bad choice is one line and exit code 2, checked before any evaluation, and nothing is written."""
     try:
-        for path in args.students:
-            model, meta = load_student(path)
-            students[Path(path).stem] = model
-    except CheckpointError as e:
+        students = {Path(path).stem: load_student(path)[0] for path in args.students}
+        teachers, rows = table_plan(args)
+        table = normalized_rewards(
+            students,
+            {robot: act for robot, (_, act, _) in teachers.items()},
+            rows,
+            args.episodes,
+            args.seed,
+            args.terrain,
+            args.difficulty,
+        )
+    except ValueError as e:  # CheckpointError, DescriptionError and ConfigError too
         print(f"unilegs-eval: {e}", file=sys.stderr)
         return 2
-    robots = [*TRAIN_ROBOTS, TEST_ROBOT]
-    teachers = find_teachers(args.teachers, args.teacher, robots)
-    missing = [r for r in robots if r not in teachers]
-    if missing:
-        print(f"unilegs-eval: no teacher to normalise {missing}; those rows are left out", file=sys.stderr)
-    table = normalized_rewards(
-        students, teachers, [r for r in robots if r in teachers], args.episodes, args.seed, args.terrain
-    )
+    where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
     md = format_table(table, list(students))
+    caption = (
+        f"Table III on {where}: {args.episodes} episode(s) per command, seed {args.seed}; each row's student return "
+        "/ the return of that row's robot teacher on the same robot (variant) and model"
+    )
     print(md)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".md").write_text(md + "\n")
+    out.with_suffix(".md").write_text(f"{caption}\n\n{md}\n")
     out.with_suffix(".json").write_text(json.dumps(table, indent=2))
-    bar_plot(table, list(students), out.with_suffix(".png"))
+    bar_plot(table, list(students), out.with_suffix(".png"), where)
     print(f"unilegs-eval: wrote {out.with_suffix('.md')}, .json, .png")
     return 0
 
 
-def bar_plot(table: dict, students: list[str], path: Path) -> None:
-    """Grouped bars of normalized reward per robot (Table III), the teacher's level as a dashed line."""
+def table_plan(args) -> tuple[dict, list]:
+    """The loaded teachers ({robot: (desc, act_fn, config)}) and the rows of the table ``args`` asks for; a
+    one-line ``ValueError`` for anything that cannot run, before any evaluation."""
+    from unilegs.training.distill import held_out_rows, model_row, robot_row
+
+    if args.episodes < 1:
+        raise ValueError("--episodes must be >= 1")
+    models = [model_arg(m) for m in args.model]
+    if models and args.terrain != "flat":
+        raise ValueError(
+            f"--model {models[0][1]} runs on flat ground only (a model file has no terrain height field): "
+            "make the model rows' table without --terrain"
+        )
+    robots = [*TRAIN_ROBOTS, TEST_ROBOT]
+    paths = find_teachers(args.teachers, teacher_args(args.teacher, robots), robots)
+    held = [r for r in TRAIN_ROBOTS if r in paths] if args.held_out == [] else list(args.held_out or [])
+    for robot in dict.fromkeys([r for r, _ in models] + held):
+        if robot not in paths:
+            raise ValueError(f"no teacher for {robot} to normalise its rows (give --teacher {robot}=CHECKPOINT)")
+    teachers = {robot: load_table_teacher(robot, path) for robot, path in paths.items()}
+    rows = [robot_row(r, teachers[r][0]) for r in robots if r in teachers]
+    for robot in held:
+        config = Path(paths[robot]).parent / "config.toml"
+        where = str(config) if config.is_file() else f"the cpu preset (no config.toml beside {paths[robot]})"
+        rows += held_out_rows(robot, teachers[robot][0], teachers[robot][2].get("family"), where)
+    rows += [model_row(robot, teachers[robot][0], model) for robot, model in dict.fromkeys(models)]
+    missing = [r for r in robots if r not in paths]
+    if missing:  # a note, once everything asked for is known to run
+        print(f"unilegs-eval: no teacher to normalise {missing}; those rows are left out", file=sys.stderr)
+    return teachers, rows
+
+
+def model_arg(item: str) -> tuple[str, str]:
+    """``[ROBOT=]MODEL`` -> (robot, model); the robot defaults to the test robot."""
+    from unilegs.training.distill import ROBOT_NAMES
+
+    robot, sep, model = item.partition("=")
+    robot, model = (robot, model) if sep else (TEST_ROBOT, item)
+    if robot not in ROBOT_NAMES:
+        raise ValueError(f"--model {item}: {robot!r} is not a robot of the table ({', '.join(ROBOT_NAMES)})")
+    if model in ("", "builtin"):
+        raise ValueError(f"--model {item}: give menagerie or an MJCF file (the builtin model's rows are always there)")
+    return robot, model
+
+
+def teacher_args(items: list[str], robots: list[str]) -> list[str]:
+    """``--teacher robot=checkpoint`` items, refused in one line when they are not that."""
+    for item in items:
+        robot, sep, path = item.partition("=")
+        if not sep or not path:
+            raise ValueError(f"--teacher {item}: give robot=checkpoint")
+        if robot not in robots:
+            raise ValueError(f"--teacher {item}: {robot!r} is not a robot of the table ({', '.join(robots)})")
+    return items
+
+
+def load_table_teacher(robot: str, path: str) -> tuple:
+    """(description, act_fn, run config) of ``robot``'s teacher; one-line ``ValueError`` for a checkpoint that is
+    missing, unreadable, not a teacher's, or another robot's."""
+    from unilegs.training.evaluate import load_teacher
+    from unilegs.training.students import load_error_line
+
+    if not Path(path).is_file():
+        raise ValueError(f"teacher of {robot}: teacher checkpoint not found: {path}")
+    try:
+        teacher = load_teacher(path, robot)
+    except KeyError as e:  # not a teacher's (its text says what it is)
+        raise ValueError(f"teacher of {robot}: {e.args[0]}") from None
+    except Exception as e:  # torch raises several types for truncated or foreign files
+        raise ValueError(f"teacher of {robot}: {path}: not a readable teacher checkpoint ({load_error_line(e)})") from e
+    trained_for = teacher[2].get("robot")
+    if trained_for not in (None, robot):
+        raise ValueError(f"teacher of {robot}: {path} was trained for {trained_for!r}, not {robot!r}")
+    return teacher
+
+
+def bar_plot(table: dict, students: list[str], path: Path, where: str = "") -> None:
+    """Grouped bars of normalized reward per row (Table III), the teacher's level as a dashed line."""
     from unilegs.training.plot import grouped_bars
 
     grouped_bars(
         {r: {s: table[r][s] for s in students} for r in table},
         path,
         "normalized reward",
-        "Table III: student return / teacher return",
+        f"Table III{f' ({where})' if where else ''}: student return / teacher return",
         reference=1.0,
     )

@@ -118,3 +118,37 @@ def test_a_pairs_file_that_does_not_fit_is_one_line(tmp_path, change, says):
     with pytest.raises(ValueError, match=says) as e:
         RobotData.load(tmp_path / "bad.npz")
     assert "\n" not in str(e.value)
+
+
+def test_dagger_drives_each_env_with_its_own_variants_descriptor(monkeypatch):
+    """DAgger over a family: the student that drives the rollout is given, per env, the descriptor of the variant that
+    env runs, the same one the sample is stored with (not the robot's own for every env)."""
+    import unilegs.training.distill as distill_module
+    import unilegs.training.evaluate as evaluate_module
+    from unilegs.training.distill import DistillResult, dagger
+    from unilegs.training.students import make_student
+
+    a1 = load_robot("a1")
+    cfg = eval_config("flat")
+    cfg["family"].update(enabled=True, count=4, held_out_count=1)
+    cfg["randomization"]["resample_on_reset"] = True
+    cfg["env"]["episode_length_s"] = 0.2  # envs change variant during the rollout
+    a0 = initial_action(a1).astype(np.float32)
+
+    def hold(obs):
+        return np.tile(a0, (len(obs), 1))
+
+    monkeypatch.setattr(evaluate_module, "load_teacher", lambda ckpt: (a1, hold, cfg))
+    monkeypatch.setattr(distill_module, "distill", lambda data, model=None, **kw: DistillResult(model))  # no retraining
+    student = make_student("mlp", hidden=(16,))
+    given: list[tuple[torch.Tensor, torch.Tensor]] = []
+    student.register_forward_pre_hook(lambda m, args: given.append((args[2].clone(), args[3].clone())))
+    start = RobotData("a1", np.zeros((4, 225), np.float32), np.zeros((4, 12), np.float32))
+    pairs, envs = 8 * 30, 8
+    _, (data,) = dagger(student, [start], {"a1": "-"}, 1, pairs, envs, 1, 64, 1e-3, log=lambda *_: None)
+    base = torch.cat([b for b, _ in given]).numpy()[:pairs]
+    joints = torch.cat([j for _, j in given]).numpy()[:pairs]
+    which = data.variant[len(start.obs) :]  # the rollout's samples, in the order the student acted on them
+    np.testing.assert_array_equal(joints, data.joint_desc[which])
+    np.testing.assert_array_equal(base, data.base_desc[which])
+    assert len(np.unique(which)) > 1 and not np.allclose(joints, joint_descriptor(a1))
