@@ -109,7 +109,7 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
             else f"not a torch checkpoint ({load_error_line(e)})"
         )
         raise CheckpointError(f"{path}: {why}") from None
-    except (KeyError, RuntimeError, TypeError) as e:
+    except (KeyError, RuntimeError, TypeError, ValueError) as e:
         raise CheckpointError(f"{path}: not a teacher checkpoint with a config.toml beside it ({e})") from e
     out = Path(output) if output else path.with_name(f"teacher_{desc.name}.onnx")
     policy = actor.as_onnx(verbose=False).eval()

@@ -166,15 +166,13 @@ def eval_main(argv: list[str] | None = None) -> int:
         from unilegs.training.distill_cli import eval_student_main
 
         return eval_student_main(args)
-    from unilegs.training.evaluate import evaluate_policy, format_result, load_teacher
+    from unilegs.training.distill_cli import load_table_teacher
+    from unilegs.training.evaluate import evaluate_policy, format_result
 
-    try:
-        desc, act, cfg = load_teacher(args.checkpoint, args.robot)
-    except (FileNotFoundError, KeyError, RuntimeError) as e:
+    try:  # missing, junk, a student's or another robot's checkpoint: one line
+        desc, act, cfg = load_table_teacher(args.robot, args.checkpoint)
+    except ValueError as e:
         print(f"unilegs-eval: {e}", file=sys.stderr)
-        return 2
-    if cfg.get("robot") not in (None, args.robot):
-        print(f"unilegs-eval: checkpoint was trained for {cfg['robot']!r}, not {args.robot!r}", file=sys.stderr)
         return 2
     if not (args.episodes >= 1 and 0.0 <= args.latency_ms <= 100.0):  # also refuses nan
         print("unilegs-eval: --episodes must be >= 1 and --latency-ms in [0, 100]", file=sys.stderr)

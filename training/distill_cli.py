@@ -374,15 +374,18 @@ def load_table_teacher(robot: str, path: str) -> tuple:
 
     if not Path(path).is_file():
         raise ValueError(f"teacher of {robot}: teacher checkpoint not found: {path}")
+    from unilegs.training.presets import read_config
+
+    cfg_path = Path(path).parent / "config.toml"
+    trained_for = read_config(cfg_path).get("robot") if cfg_path.is_file() else None
+    if trained_for not in (None, robot):  # before building this robot's actor for another robot's weights
+        raise ValueError(f"teacher of {robot}: {path} was trained for {trained_for!r}, not {robot!r}")
     try:
         teacher = load_teacher(path, robot)
-    except KeyError as e:  # not a teacher's (its text says what it is)
+    except (KeyError, ValueError) as e:  # not a teacher's, or not readable (its text says which)
         raise ValueError(f"teacher of {robot}: {e.args[0]}") from None
     except Exception as e:  # torch raises several types for truncated or foreign files
         raise ValueError(f"teacher of {robot}: {path}: not a readable teacher checkpoint ({load_error_line(e)})") from e
-    trained_for = teacher[2].get("robot")
-    if trained_for not in (None, robot):
-        raise ValueError(f"teacher of {robot}: {path} was trained for {trained_for!r}, not {robot!r}")
     return teacher
 
 

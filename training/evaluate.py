@@ -14,6 +14,7 @@ commands x episodes), and the metrics are means over envs of per-episode values:
 from __future__ import annotations
 
 import math
+import pickle
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -198,7 +199,14 @@ def load_teacher_actor(
     dummy = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])
     cls, kw = resolve_class(cfg["actor"])
     actor = cls(dummy, {"actor": ["policy"]}, "actor", desc.num_joints, **kw)
-    state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    try:
+        state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError:  # weights_only refused an object: callers say why (export names the global)
+        raise
+    except Exception as e:  # torch raises struct.error, KeyError, RuntimeError, ... for truncated or foreign files
+        from unilegs.training.students import load_error_line
+
+        raise ValueError(f"{checkpoint}: not a readable teacher checkpoint ({load_error_line(e)})") from e
     if not isinstance(state, dict) or "actor_state_dict" not in state:
         raise KeyError(
             f"{checkpoint} is not a teacher checkpoint (no actor_state_dict; a student? use unilegs-eval student)"

@@ -126,10 +126,20 @@ def test_eval_cli(run_dir, capsys, monkeypatch):
     out = capsys.readouterr().out
     for key in ("mean episode return", "lin-vel error", "yaw-rate error", "lin-vel tracking", "fall rate"):
         assert key in out
-    assert eval_main(["teacher", "--robot", "a1", "--checkpoint", str(run_dir / "model_1.pt")]) == 2  # wrong robot
-    capsys.readouterr()
+    for robot in ("a1", "hexapod"):  # another robot's teacher: same actor shape (a1) or not (hexapod)
+        assert eval_main(["teacher", "--robot", robot, "--checkpoint", str(run_dir / "model_1.pt")]) == 2
+        assert "was trained for 'go2'" in capsys.readouterr().err
     assert eval_main(["teacher", "--robot", "go2", "--checkpoint", str(run_dir / "model_99.pt")]) == 2
     assert "teacher checkpoint not found" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("content", [b"\x80\x02junk", b"hello", b"PK\x03\x04 truncated"])  # struct, Key, Runtime
+def test_eval_refuses_a_junk_checkpoint_in_one_line(tmp_path, capsys, content):
+    junk = tmp_path / "model_5.pt"
+    junk.write_bytes(content)
+    assert eval_main(["teacher", "--robot", "go2", "--checkpoint", str(junk)]) == 2
+    err = capsys.readouterr().err
+    assert "not a readable teacher checkpoint" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
 
 
 def test_plot_evaluations_per_terrain(tmp_path, capsys):
