@@ -428,14 +428,23 @@ def load_model(
 ) -> tuple[mujoco.MjModel, list[str]]:
     """The compiled model of ``desc`` and its joint name for each description joint: ``"builtin"`` (built from the
     description, on ``terrain``), ``"menagerie"`` (Menagerie's own file of the robot) or the path of an MJCF file.
-    A model file keeps its own joint dynamics; it stands on its own floor, or on a plane added where it has none."""
+    A model file keeps its own joint dynamics; it stands on its own floor, or on a plane added where it has none, or
+    with ``terrain`` on that height field instead of its own floor (``replace_floor``)."""
     if model == "builtin":
         return build_model(desc, terrain, knee_collision), list(desc.joint_names)
+    spec, joints = load_menagerie_spec(desc) if model == "menagerie" else load_mjcf_spec(model, desc)
     if terrain is not None:
-        raise ValueError(f"model {model!r}: a terrain height field needs the builtin model (use flat ground)")
-    if model == "menagerie":
-        return load_menagerie_model(desc)
-    return load_mjcf_model(model, desc)
+        replace_floor(spec, terrain)
+    return compile_spec(spec, str(model)), joints
+
+
+def replace_floor(spec: mujoco.MjSpec, terrain: HeightField) -> None:
+    """The model file's own ground (its planes and height fields in the world body) gives way to ``terrain``, with
+    the builtin model's contact settings: a scene's robot walks the training terrain, everything else kept."""
+    floors = (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD)
+    for geom in [g for g in spec.worldbody.geoms if g.type in floors]:
+        spec.delete(geom)
+    _add_floor(spec, terrain)
 
 
 def compile_spec(spec: mujoco.MjSpec, where: str) -> mujoco.MjModel:

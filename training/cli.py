@@ -177,9 +177,6 @@ def eval_main(argv: list[str] | None = None) -> int:
     if not (args.episodes >= 1 and 0.0 <= args.latency_ms <= 100.0):  # also refuses nan
         print("unilegs-eval: --episodes must be >= 1 and --latency-ms in [0, 100]", file=sys.stderr)
         return 2
-    if args.model != "builtin" and args.terrain != "flat":
-        print(f"unilegs-eval: --model {args.model} runs on flat ground only (drop --terrain)", file=sys.stderr)
-        return 2
     try:
         res = evaluate_policy(
             desc,

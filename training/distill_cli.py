@@ -318,11 +318,6 @@ def table_plan(args) -> tuple[dict, list]:
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
     models = [model_arg(m) for m in args.model]
-    if models and args.terrain != "flat":
-        raise ValueError(
-            f"--model {models[0][1]} runs on flat ground only (a model file has no terrain height field): "
-            "make the model rows' table without --terrain"
-        )
     robots = [*TRAIN_ROBOTS, TEST_ROBOT]
     paths = find_teachers(args.teachers, teacher_args(args.teacher, robots), robots)
     held = [r for r in TRAIN_ROBOTS if r in paths] if args.held_out == [] else list(args.held_out or [])

@@ -133,7 +133,6 @@ BAD = [
     (["--model", "nosuch=menagerie"], "'nosuch' is not a robot of the table"),
     (["--model", "a1=menagerie"], "no [menagerie] table"),
     (["--model", "builtin"], "give menagerie or an MJCF file"),
-    (["--model", "menagerie", "--terrain", "mixed"], "flat ground only"),
     (["--held-out", "a1"], "did not train on a morphology family"),  # the committed A1 teacher: no [family]
     (["--held-out", "hexapod"], "no teacher for hexapod"),
     (["--model", "anymal=menagerie"], "no teacher for anymal"),

@@ -1,10 +1,11 @@
 """The training env and ``unilegs-eval teacher`` on a model file (``--model menagerie|PATH``): the file's own model
-and joint dynamics, our PD and sensors, flat ground; bad choices refused in one line (exit 2)."""
+and joint dynamics, our PD and sensors, its floor or the training terrain; bad choices refused in one line (exit 2)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 import torch
@@ -40,16 +41,22 @@ def test_env_runs_the_file_itself(mini):
     assert np.all(feet[..., 2] - env.foot_radius > -0.01)  # standing on the file's floor
 
 
-def test_a_height_field_needs_the_builtin_model(mini):
-    cfg = load_config("cpu", {"env": {"num_envs": 2, "nthread": 1}})  # mixed terrain
-    with pytest.raises(ValueError, match="height field needs the builtin model"):
-        LocomotionEnv(mini, cfg, seed=0, model=str(MINI))
+def test_a_model_file_walks_the_terrain_instead_of_its_own_floor(mini):
+    cfg = load_config("cpu", {"env": {"num_envs": 4, "nthread": 1}})  # mixed terrain
+    env = LocomotionEnv(mini, cfg, seed=0, model=str(MINI))
+    m = env.model
+    world = [i for i in range(m.ngeom) if m.geom_bodyid[i] == 0]
+    assert m.nhfield == 1 and [m.geom_type[i] for i in world] == [int(mujoco.mjtGeom.mjGEOM_HFIELD)]
+    for _ in range(5):
+        obs, _, done, _ = env.step(torch.zeros(4, mini.num_joints))
+    assert np.isfinite(obs["policy"].numpy()).all() and not done.any()
+    feet = env.site_xpos[:, env._feet]
+    ground = env.terrain.height_at(feet[..., 0], feet[..., 1])
+    assert np.all(feet[..., 2] - env.foot_radius[:, None] - ground > -0.01)  # on the height field, not sunk
 
 
 def test_eval_cli_refuses_bad_model_choices(tmp_path, capsys):
     base = ["teacher", "--robot", "go2", "--checkpoint", GO2_TEACHER]
-    assert eval_main(base + ["--model", str(MINI), "--terrain", "mixed"]) == 2
-    assert "flat ground only" in capsys.readouterr().err
     assert eval_main(base + ["--model", str(tmp_path / "none.xml"), "--episodes", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "none.xml" in err
