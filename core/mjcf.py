@@ -442,9 +442,18 @@ def replace_floor(spec: mujoco.MjSpec, terrain: HeightField) -> None:
     """The model file's own ground (its planes and height fields in the world body) gives way to ``terrain``, with
     the builtin model's contact settings: a scene's robot walks the training terrain, everything else kept."""
     floors = (mujoco.mjtGeom.mjGEOM_PLANE, mujoco.mjtGeom.mjGEOM_HFIELD)
-    for geom in [g for g in spec.worldbody.geoms if g.type in floors]:
+    old = [g for g in spec.worldbody.geoms if g.type in floors]
+    bits = [(g.contype, g.conaffinity) for g in old]
+    fields = {g.hfieldname for g in old if g.type == mujoco.mjtGeom.mjGEOM_HFIELD}
+    for geom in old:
         spec.delete(geom)
+    for hf in [h for h in spec.hfields if h.name in fields]:  # no orphan asset left to clash with ours
+        spec.delete(hf)
     _add_floor(spec, terrain)
+    floor = spec.geom("floor")
+    for contype, conaffinity in bits:  # the file's robot collides with what its own floor was: keep those bits
+        floor.contype |= contype
+        floor.conaffinity |= conaffinity
 
 
 def compile_spec(spec: mujoco.MjSpec, where: str) -> mujoco.MjModel:

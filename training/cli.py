@@ -149,7 +149,7 @@ def _eval_parser() -> argparse.ArgumentParser:
         "--model",
         default="builtin",
         help="builtin (from the description), menagerie, or an MJCF file (joints by name, its own joint dynamics; "
-        "flat terrain only)",
+        "with --terrain its floor is replaced by the terrain)",
     )
     t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     t.add_argument("--seed", type=int, default=0)
@@ -166,11 +166,10 @@ def eval_main(argv: list[str] | None = None) -> int:
         from unilegs.training.distill_cli import eval_student_main
 
         return eval_student_main(args)
-    from unilegs.training.distill_cli import load_table_teacher
-    from unilegs.training.evaluate import evaluate_policy, format_result
+    from unilegs.training.evaluate import evaluate_policy, format_result, load_robot_teacher
 
     try:  # missing, junk, a student's or another robot's checkpoint: one line
-        desc, act, cfg = load_table_teacher(args.robot, args.checkpoint)
+        desc, act, cfg = load_robot_teacher(args.robot, args.checkpoint)
     except ValueError as e:
         print(f"unilegs-eval: {e}", file=sys.stderr)
         return 2

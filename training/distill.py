@@ -543,13 +543,16 @@ def held_out_rows(robot: str, desc: RobotDescription, family_table: dict | None,
     ]
 
 
-def model_row(robot: str, desc: RobotDescription, model: str) -> TableRow:
-    """The row of ``robot`` on a model file, checked now (one env built on it): a missing or foreign file, joints or
-    feet it lacks give their one-line ``ValueError`` before any evaluation runs."""
+def model_row(
+    robot: str, desc: RobotDescription, model: str, terrain: str = "flat", difficulty: str = "medium"
+) -> TableRow:
+    """The row of ``robot`` on a model file, checked now (one env built on it, on the table's terrain): a missing or
+    foreign file, joints or feet it lacks give their one-line ``ValueError`` before any evaluation runs."""
     from unilegs.training.env import LocomotionEnv
     from unilegs.training.evaluate import eval_config
 
-    LocomotionEnv(desc, eval_config("flat", leg_length=desc.leg_length), num_envs=1, model=model)
+    cfg = eval_config(terrain, difficulty=difficulty, leg_length=desc.leg_length)
+    LocomotionEnv(desc, cfg, num_envs=1, model=model)
     return TableRow(f"{robot}@{model}", robot, "model", desc, model)
 
 

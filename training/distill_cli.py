@@ -136,7 +136,12 @@ def collect_main(args) -> int:
     if why:
         print(why, file=sys.stderr)
         return 2
-    teachers = find_teachers(args.teachers, args.teacher, TRAIN_ROBOTS)
+    try:
+        explicit = teacher_args(args.teacher, TRAIN_ROBOTS, "a training robot")  # go2 is never distilled
+        teachers = find_teachers(args.teachers, explicit, TRAIN_ROBOTS)
+    except ValueError as e:
+        print(f"unilegs-train collect: {e}", file=sys.stderr)
+        return 2
     missing = [r for r in TRAIN_ROBOTS if r not in teachers]
     if missing:
         print(
@@ -158,6 +163,10 @@ def student_main(args) -> int:
 
     sim_device = args.device if args.engine == "warp" else "cpu"  # batch rollouts run on CPU threads
     why = _check_devices("student", args.engine, sim_device, args.device)
+    try:  # before any training: DAgger's teachers are training robots' (the test robot is never distilled)
+        teacher_args(args.teacher, TRAIN_ROBOTS, "a training robot")
+    except ValueError as e:
+        why = why or f"unilegs-train student: {e}"
     if why:
         print(why, file=sys.stderr)
         return 2
@@ -263,7 +272,7 @@ def eval_parser(sub) -> None:
         metavar="[ROBOT=]MODEL",
         help=f"add a row for ROBOT (default {TEST_ROBOT}) on a model file: menagerie (MuJoCo Menagerie's own, found "
         "through MENAGERIE_ROOT) or an MJCF path (joints by name, its own joint dynamics); normalised by ROBOT's "
-        "teacher on the same model; flat terrain only; repeatable",
+        "teacher on the same model (on --terrain: the file's floor is replaced); repeatable",
     )
     e.add_argument(
         "--held-out",
@@ -314,27 +323,48 @@ def table_plan(args) -> tuple[dict, list]:
     """The loaded teachers ({robot: (desc, act_fn, config)}) and the rows of the table ``args`` asks for; a
     one-line ``ValueError`` for anything that cannot run, before any evaluation."""
     from unilegs.training.distill import held_out_rows, model_row, robot_row
+    from unilegs.training.evaluate import load_robot_teacher
 
     if args.episodes < 1:
         raise ValueError("--episodes must be >= 1")
     models = [model_arg(m) for m in args.model]
     robots = [*TRAIN_ROBOTS, TEST_ROBOT]
     paths = find_teachers(args.teachers, teacher_args(args.teacher, robots), robots)
-    held = [r for r in TRAIN_ROBOTS if r in paths] if args.held_out == [] else list(args.held_out or [])
+    held = list(args.held_out or [])
     for robot in dict.fromkeys([r for r, _ in models] + held):
         if robot not in paths:
             raise ValueError(f"no teacher for {robot} to normalise its rows (give --teacher {robot}=CHECKPOINT)")
-    teachers = {robot: load_table_teacher(robot, path) for robot, path in paths.items()}
+    teachers = {robot: load_robot_teacher(robot, path) for robot, path in paths.items()}
+    if args.held_out == []:  # bare --held-out: every training robot whose teacher trained on a family
+        held = [r for r in TRAIN_ROBOTS if r in teachers and _family_enabled(teachers[r][2])]
+        if not held:
+            raise ValueError(
+                "--held-out: no training robot's teacher trained on a morphology family ([family] enabled = true in "
+                "the config.toml beside its checkpoint); give family-trained teachers with --teacher ROBOT=CHECKPOINT"
+            )
     rows = [robot_row(r, teachers[r][0]) for r in robots if r in teachers]
     for robot in held:
         config = Path(paths[robot]).parent / "config.toml"
         where = str(config) if config.is_file() else f"the cpu preset (no config.toml beside {paths[robot]})"
         rows += held_out_rows(robot, teachers[robot][0], teachers[robot][2].get("family"), where)
-    rows += [model_row(robot, teachers[robot][0], model) for robot, model in dict.fromkeys(models)]
+    rows += [
+        model_row(robot, teachers[robot][0], model, args.terrain, args.difficulty)
+        for robot, model in dict.fromkeys(models)
+    ]
     missing = [r for r in robots if r not in paths]
     if missing:  # a note, once everything asked for is known to run
         print(f"unilegs-eval: no teacher to normalise {missing}; those rows are left out", file=sys.stderr)
     return teachers, rows
+
+
+def _family_enabled(run_cfg: dict) -> bool:
+    from unilegs.training.families import family_config
+    from unilegs.training.presets import ConfigError
+
+    try:
+        return family_config(run_cfg.get("family")).enabled
+    except ConfigError:  # a bad [family] table: named robots say so (held_out_rows); bare --held-out skips it
+        return False
 
 
 def model_arg(item: str) -> tuple[str, str]:
@@ -350,38 +380,15 @@ def model_arg(item: str) -> tuple[str, str]:
     return robot, model
 
 
-def teacher_args(items: list[str], robots: list[str]) -> list[str]:
-    """``--teacher robot=checkpoint`` items, refused in one line when they are not that."""
+def teacher_args(items: list[str], robots: list[str], what: str = "a robot of the table") -> list[str]:
+    """``--teacher robot=checkpoint`` items, refused in one line when they are not that or name another robot."""
     for item in items:
         robot, sep, path = item.partition("=")
         if not sep or not path:
             raise ValueError(f"--teacher {item}: give robot=checkpoint")
         if robot not in robots:
-            raise ValueError(f"--teacher {item}: {robot!r} is not a robot of the table ({', '.join(robots)})")
+            raise ValueError(f"--teacher {item}: {robot!r} is not {what} ({', '.join(robots)})")
     return items
-
-
-def load_table_teacher(robot: str, path: str) -> tuple:
-    """(description, act_fn, run config) of ``robot``'s teacher; one-line ``ValueError`` for a checkpoint that is
-    missing, unreadable, not a teacher's, or another robot's."""
-    from unilegs.training.evaluate import load_teacher
-    from unilegs.training.students import load_error_line
-
-    if not Path(path).is_file():
-        raise ValueError(f"teacher of {robot}: teacher checkpoint not found: {path}")
-    from unilegs.training.presets import read_config
-
-    cfg_path = Path(path).parent / "config.toml"
-    trained_for = read_config(cfg_path).get("robot") if cfg_path.is_file() else None
-    if trained_for not in (None, robot):  # before building this robot's actor for another robot's weights
-        raise ValueError(f"teacher of {robot}: {path} was trained for {trained_for!r}, not {robot!r}")
-    try:
-        teacher = load_teacher(path, robot)
-    except (KeyError, ValueError) as e:  # not a teacher's, or not readable (its text says which)
-        raise ValueError(f"teacher of {robot}: {e.args[0]}") from None
-    except Exception as e:  # torch raises several types for truncated or foreign files
-        raise ValueError(f"teacher of {robot}: {path}: not a readable teacher checkpoint ({load_error_line(e)})") from e
-    return teacher
 
 
 def bar_plot(table: dict, students: list[str], path: Path, where: str = "") -> None:

@@ -15,7 +15,8 @@ One policy step (50 Hz), top to bottom:
 5. build the observations: ``policy`` = the contract's frame (``observation_frame`` from the ``imu_gyro`` /
    ``imu_quat`` sensors, as ``unilegs.hal.sim.SimRobot`` reads them; with observation latency L, the readings of L
    physics steps ago) stacked by ``ObservationHistory`` (H = 5, oldest first, a reset fills every slot), and
-   ``critic`` = ``policy`` + privileged state + the randomised parameters.
+   ``critic`` = the newest ``[env] critic_frames`` frames of ``policy`` (0: all H) + privileged state + the
+   randomised parameters.
 
 Sensor timing is the HAL's: after ``mj_step`` MuJoCo's sensors describe the state before the last physics step, and
 both the HAL and this env read them right after stepping. After ``set_state`` or a reset, ``mj_forward`` makes them

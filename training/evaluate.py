@@ -111,8 +111,8 @@ def evaluate_policy(
     ``commands`` defaults to ``DEFAULT_COMMANDS``; each is run ``episodes`` times (one env each, seeds fixed by
     ``seed``).
     ``terrain`` / ``difficulty`` / ``latency_ms`` / ``dynamics``: see ``eval_config``. ``model``: ``"builtin"``,
-    ``"menagerie"`` or an MJCF path (``unilegs.mjcf.load_model``; flat ground, the file's own joint dynamics unless
-    ``dynamics`` sets them).
+    ``"menagerie"`` or an MJCF path (``unilegs.mjcf.load_model``: its own floor, or ``terrain`` in its place; its
+    own joint dynamics unless ``dynamics`` sets them).
     """
     commands = DEFAULT_COMMANDS if commands is None else commands
     cfg = eval_config(terrain, cfg, level, difficulty, latency_ms, dynamics, desc.leg_length)
@@ -228,6 +228,31 @@ def load_teacher(checkpoint: str | Path, robot: str | None = None) -> tuple[Robo
             return actor(td).numpy()
 
     return desc, act, cfg
+
+
+def load_robot_teacher(robot: str, path: str | Path) -> tuple[RobotDescription, ActFn, dict]:
+    """``load_teacher`` for a command line: one-line ``ValueError`` for a checkpoint that is missing, unreadable, not
+    a teacher's, another robot's (checked before an actor is built for its weights) or of another actor shape."""
+    from unilegs.training.students import load_error_line
+
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"teacher of {robot}: teacher checkpoint not found: {path}")
+    cfg_path = path.parent / "config.toml"
+    try:
+        trained_for = read_config(cfg_path).get("robot") if cfg_path.is_file() else None
+    except ValueError as e:  # TOMLDecodeError is one
+        raise ValueError(f"teacher of {robot}: {cfg_path}: {e}") from None
+    if trained_for not in (None, robot):
+        raise ValueError(f"teacher of {robot}: {path} was trained for {trained_for!r}, not {robot!r}")
+    try:
+        return load_teacher(path, robot)
+    except (KeyError, ValueError) as e:  # not a teacher's, or not readable: its text says which
+        raise ValueError(f"teacher of {robot}: {e.args[0]}") from None
+    except pickle.UnpicklingError as e:  # weights_only refused an object
+        raise ValueError(f"teacher of {robot}: {path}: not a readable teacher checkpoint ({load_error_line(e)})") from e
+    except RuntimeError as e:  # load_state_dict: another actor's shapes
+        raise ValueError(f"teacher of {robot}: {path}: does not fit {robot}'s actor ({load_error_line(e)})") from e
 
 
 def format_result(name: str, res: dict) -> str:

@@ -17,6 +17,7 @@ import copy
 import difflib
 import importlib
 import inspect
+import math
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -80,12 +81,14 @@ def parse_set(items: list[str]) -> dict:
     for item in items:
         key, eq, text = item.partition("=")
         path = key.strip().split(".")
-        if not eq or not all(path):
+        if not eq or len(path) < 2 or not all(path):  # top-level keys (robot, seed, preset) are the run's own
             raise ConfigError(f"--set {item!r}: expected SECTION.KEY=VALUE, e.g. algorithm.entropy_coef=0.001")
         try:
             value = tomllib.loads(f"v = {text.strip()}")["v"]
         except tomllib.TOMLDecodeError:
             value = text.strip()
+        if isinstance(value, float) and not math.isfinite(value):
+            raise ConfigError(f"--set {item!r}: not a finite number")
         node = over
         for part in path[:-1]:
             node = node.setdefault(part, {})

@@ -319,6 +319,22 @@ def test_collect_and_student_refuse_devices_this_install_cannot_run(tmp_path, ca
         assert not student.exists()
 
 
+def test_collect_and_student_refuse_a_teacher_of_no_training_robot(tmp_path, capsys, tiny_data):
+    from unilegs.training.cli import train_main
+
+    out = tmp_path / "pairs"
+    for item, says in (("go2=models/teachers/go2/model_799.pt", "'go2' is not a training robot"), ("a1", "robot=")):
+        assert train_main(["collect", "--teacher", item, "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert says in err and len(err.strip().splitlines()) == 1 and not out.exists()
+    for d in tiny_data:
+        d.save(tmp_path / f"{d.robot}.npz")
+    student = tmp_path / "s.pt"
+    argv = ["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--dagger", "--out", str(student)]
+    assert train_main([*argv, "--teacher", "go2=models/teachers/go2/model_799.pt"]) == 2  # before any training
+    assert "'go2' is not a training robot" in capsys.readouterr().err and not student.exists()
+
+
 def test_distill_on_an_explicit_device_returns_a_cpu_model(tiny_data):
     from unilegs.training.distill import distill
 

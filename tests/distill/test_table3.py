@@ -134,6 +134,7 @@ BAD = [
     (["--model", "a1=menagerie"], "no [menagerie] table"),
     (["--model", "builtin"], "give menagerie or an MJCF file"),
     (["--held-out", "a1"], "did not train on a morphology family"),  # the committed A1 teacher: no [family]
+    (["--held-out"], "no training robot's teacher trained on a morphology family"),  # bare: none has one
     (["--held-out", "hexapod"], "no teacher for hexapod"),
     (["--model", "anymal=menagerie"], "no teacher for anymal"),
     (["--teacher", "a1"], "give robot=checkpoint"),

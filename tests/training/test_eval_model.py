@@ -55,6 +55,21 @@ def test_a_model_file_walks_the_terrain_instead_of_its_own_floor(mini):
     assert np.all(feet[..., 2] - env.foot_radius[:, None] - ground > -0.01)  # on the height field, not sunk
 
 
+def test_the_terrain_keeps_the_contact_bits_of_the_files_own_floor(mini, tmp_path):
+    # the other common convention: robot geoms contype 1 / conaffinity 0, a floor with conaffinity 1
+    text = MINI.read_text().replace('contype="0" conaffinity="1"', 'contype="1" conaffinity="0"')
+    floor = '<geom name="ground" type="plane" size="0 0 0.05" contype="0" conaffinity="1"/>'
+    scene = tmp_path / "mini_scene.xml"
+    scene.write_text(text.replace("<worldbody>", f"<worldbody>\n    {floor}", 1))
+    cfg = load_config("cpu", {"env": {"num_envs": 4, "nthread": 1}})  # mixed terrain
+    env = LocomotionEnv(mini, cfg, seed=0, model=str(scene))
+    for _ in range(25):
+        env.step(torch.zeros(4, mini.num_joints))
+    feet = env.site_xpos[:, env._feet]
+    ground = env.terrain.height_at(feet[..., 0], feet[..., 1])
+    assert np.all(feet[..., 2] - env.foot_radius[:, None] - ground > -0.01)  # it stands on the terrain
+
+
 def test_eval_cli_refuses_bad_model_choices(tmp_path, capsys):
     base = ["teacher", "--robot", "go2", "--checkpoint", GO2_TEACHER]
     assert eval_main(base + ["--model", str(tmp_path / "none.xml"), "--episodes", "1"]) == 2

@@ -245,6 +245,8 @@ def test_set_overrides_one_value_and_is_recorded(tmp_path):
         ("algorithm.entropy_coef=lots", "entropy_coef"),  # a string for a number
         ("entropy_coef", "SECTION.KEY=VALUE"),
         ("algorithm..x=1", "SECTION.KEY=VALUE"),
+        ("seed=5", "SECTION.KEY=VALUE"),  # the run's own keys are not config values
+        ("algorithm.entropy_coef=nan", "not a finite number"),
     ],
 )
 def test_set_refuses_bad_items_in_one_line_and_writes_nothing(tmp_path, capsys, item, says):
