@@ -18,7 +18,7 @@ LINE = re.compile(r"^it\s+(\d+)/\d+ .*\|\s+([\d.]+) min$")
 
 
 def read_log(path: str, metric: str) -> tuple[np.ndarray, np.ndarray]:
-    """(minutes, metric) per iteration line of a training log."""
+    """(minutes, metric) per iteration line of a training log (one run: a resumed run's minutes restart)."""
     field = re.compile(rf"\|\s*{re.escape(metric).replace('_', '[ _-]')}\s+(-?[\d.]+)")
     mins, vals = [], []
     with open(path) as f:
@@ -47,22 +47,25 @@ def main() -> None:
     p.add_argument("--plot")
     args = p.parse_args()
     labels = args.labels or args.logs
+    if not args.every > 0:
+        sys.exit("curve_vs_minutes: --every must be > 0")
     if len(labels) != len(args.logs):
         sys.exit("curve_vs_minutes: give one label per log")
     try:
         curves = [read_log(path, args.metric) for path in args.logs]
     except (OSError, ValueError) as e:
         sys.exit(f"curve_vs_minutes: {e}")
+    curves = [(mins, smooth(vals)) for mins, vals in curves]
     end = max(c[0][-1] for c in curves)
     print("minutes | " + " | ".join(labels))
     for t in np.arange(args.every, end + 1e-9, args.every):
         row = []
         for mins, vals in curves:
             i = np.searchsorted(mins, t, side="right") - 1
-            row.append(f"{smooth(vals)[i]:.3f}" if i >= 0 and mins[-1] >= t - 1e-9 else "-")
+            row.append(f"{vals[i]:.3f}" if i >= 0 and mins[-1] >= t - 1e-9 else "-")
         print(f"{t:7.1f} | " + " | ".join(row))
     for lab, (mins, vals) in zip(labels, curves, strict=True):
-        print(f"{lab}: {len(mins)} iterations in {mins[-1]:.1f} min, final {args.metric} {smooth(vals)[-1]:.3f}")
+        print(f"{lab}: {len(mins)} iterations in {mins[-1]:.1f} min, final {args.metric} {vals[-1]:.3f}")
     if args.plot:
         import matplotlib
 
@@ -71,7 +74,7 @@ def main() -> None:
 
         fig, ax = plt.subplots(figsize=(6, 4))
         for lab, (mins, vals) in zip(labels, curves, strict=True):
-            ax.plot(mins, smooth(vals), label=lab)
+            ax.plot(mins, vals, label=lab)
         ax.set_xlabel("training minutes (wall clock)")
         ax.set_ylabel(f"{args.metric} (20-iteration mean)")
         ax.legend()

@@ -15,6 +15,10 @@ mkdir -p "$out"
 names=() logs=()
 for arm in "${arms[@]}"; do
   name=${arm%%=*} sets=()
+  if [ -e "$out/$name" ]; then
+    echo "ab_ppo_schedule.sh: $out/$name exists (an earlier arm); give another OUT_DIR" >&2
+    exit 2
+  fi
   for kv in ${arm#*=}; do sets+=(--set "$kv"); done
   unilegs-train teacher --robot a1 --preset cpu --terrain flat --iterations 100000 --seed 0 \
     --max-minutes "$minutes" --out "$out/$name" "${sets[@]}" 2>&1 | tee "$out/$name.log"

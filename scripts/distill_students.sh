@@ -6,27 +6,21 @@
 # usage: bash scripts/distill_students.sh OUT_DIR ROBOT=TEACHER.pt ...   (one per training robot, plus go2=...)
 #   e.g. bash scripts/distill_students.sh runs/distill7 a1=models/teachers/a1-family/model_N.pt ... \
 #          go2=models/teachers/go2-robust/model_2308.pt
-# Needs MENAGERIE_ROOT for the Menagerie rows (skipped without it). Wall time on the 2-core box: about 100 minutes
-# (the Transformer's offline epochs and DAgger rounds are most of it; README "Table III, measured").
+# Needs MENAGERIE_ROOT for the Menagerie rows (skipped without it). Wall time on the 2-core box, estimated from the
+# README's timings of the same steps ("Table III, measured"): about 100 minutes, most of it the Transformer's.
 set -euo pipefail
 out=${1:?usage: distill_students.sh OUT_DIR ROBOT=TEACHER.pt ...}
 shift
-teachers=()
-held=()
+train=() all=()  # the training robots' teachers (collect, DAgger) and all of them, the test robot's too (Table III)
 for t in "$@"; do
-  teachers+=(--teacher "$t")
-  robot=${t%%=*}
-  config="$(dirname "${t#*=}")/config.toml"
-  # a family-trained teacher has held-out variants to score; the test robot (go2) is never distilled
-  if [ "$robot" != go2 ] && grep -A1 '^\[family\]' "$config" 2>/dev/null | grep -q 'enabled = true'; then
-    held+=("$robot")
-  fi
+  all+=(--teacher "$t")
+  [ "${t%%=*}" = go2 ] || train+=(--teacher "$t")  # the test robot is never distilled
 done
 mkdir -p "$out"
 log() { echo "== $(date -u +%H:%M:%S) $*" | tee -a "$out/steps.log"; }
 
 log collect
-unilegs-train collect --preset cpu --out "$out/data" "${teachers[@]}" 2>&1 | tee "$out/collect.log"
+unilegs-train collect --preset cpu --out "$out/data" "${train[@]}" 2>&1 | tee "$out/collect.log"
 for kind in mlp transformer; do
   epochs=$([ "$kind" = transformer ] && echo 20 || echo 12)
   log "$kind offline, $epochs epochs"
@@ -39,18 +33,25 @@ for kind in mlp transformer; do
     next=$out/${kind}_r$round.pt
     [ "$round" = 3 ] && next=$out/${kind}_dagger.pt
     unilegs-train student --kind "$kind" --data "$out/data" --init "$prev" --dagger --dagger-epochs 10 \
-      --dagger-envs "$envs" --seed $((round - 1)) "${teachers[@]}" --out "$next" 2>&1 | tee -a "$out/${kind}_dagger.log"
+      --dagger-envs "$envs" --seed $((round - 1)) "${train[@]}" --out "$next" 2>&1 | tee -a "$out/${kind}_dagger.log"
     prev=$next
   done
 done
 
 students=("$out"/{transformer_dagger,mlp_dagger}.pt)  # the two that ship; each table row runs the teacher too
 rows=()
-[ ${#held[@]} -gt 0 ] && rows+=(--held-out "${held[@]}")
+# held-out variants of every family-trained teacher (unilegs-eval refuses when none trained on a family)
+for t in "$@"; do
+  config="$(dirname "${t#*=}")/config.toml"
+  if python -c "import sys; from unilegs.training.presets import read_config
+sys.exit(0 if read_config(sys.argv[1]).get('family', {}).get('enabled') else 1)" "$config" 2>/dev/null; then
+    rows=(--held-out)
+  fi
+done
 [ -n "${MENAGERIE_ROOT:-}" ] && rows+=(--model menagerie)
 for terrain in flat mixed; do
   log "Table III, $terrain"
-  unilegs-eval student --students "${students[@]}" "${teachers[@]}" --terrain "$terrain" --difficulty medium \
+  unilegs-eval student --students "${students[@]}" "${all[@]}" --terrain "$terrain" --difficulty medium \
     --episodes 2 "${rows[@]}" --out "$out/table3_$terrain" 2>&1 | tee "$out/table3_$terrain.log"
 done
 

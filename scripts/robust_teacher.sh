@@ -15,6 +15,10 @@ extra=("$@")  # more unilegs-train teacher arguments for a new run (a resumed ru
 run=runs/teacher/$name out=models/teachers/$name
 mkdir -p runs/teacher
 if [ -d "$run" ] && ls "$run"/model_*.pt >/dev/null 2>&1; then
+  if [ ${#extra[@]} -gt 0 ]; then
+    echo "robust_teacher.sh: $run exists and is resumed with its own config.toml; drop: ${extra[*]}" >&2
+    exit 2
+  fi
   unilegs-train teacher --robot "$robot" --resume --iterations 100000 --max-minutes "$minutes" --out "$run" \
     2>&1 | tee -a "$run.log"
 else

@@ -128,14 +128,19 @@ class TerrainGrid:
         return len(self.col_types)
 
     def type_at(self, x: np.ndarray, y: np.ndarray) -> list[str]:
-        """The tile type under each world point (1-D arrays); "border" outside the grid, "flat" on a plane."""
+        """The tile type under each world point (1-D arrays); "border" outside the grid, "flat" on a plane,
+        "non-finite" for a NaN or infinite point."""
+        x, y = np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64)
+        finite = np.isfinite(x) & np.isfinite(y)  # a blown-up simulation's trunk is nowhere
         if self.field is None:
-            return ["flat"] * len(x)
+            return ["flat" if ok else "non-finite" for ok in finite]
         half = self.tile_size / 2
-        col = np.floor((np.asarray(y) - self.centers[0, 0, 1] + half) / self.tile_size).astype(np.int64)
-        lvl = np.floor((np.asarray(x) - self.centers[0, 0, 0] + half) / self.tile_size).astype(np.int64)
+        x, y = np.where(finite, x, 0.0), np.where(finite, y, 0.0)
+        col = np.floor((y - self.centers[0, 0, 1] + half) / self.tile_size).astype(np.int64)
+        lvl = np.floor((x - self.centers[0, 0, 0] + half) / self.tile_size).astype(np.int64)
         inside = (col >= 0) & (col < self.num_cols) & (lvl >= 0) & (lvl < self.num_levels)
-        return [self.col_types[c] if ok else "border" for c, ok in zip(col, inside, strict=True)]
+        names = [self.col_types[c] if ok else "border" for c, ok in zip(col, inside, strict=True)]
+        return [n if ok else "non-finite" for n, ok in zip(names, finite, strict=True)]
 
     def height_at(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         """Ground height under world points (any shape), bilinear between the height field's vertices."""

@@ -93,6 +93,7 @@ def test_type_at_names_the_tile_under_a_point():
     t = grid.col_types
     assert grid.type_at(x, y) == [t[0], t[2], t[-1], "border", t[0]]  # the last: just across the edge of column 1
     assert build_terrain(tcfg(kind="flat"), 0.4, np.random.default_rng(0)).type_at(x[:2], y[:2]) == ["flat"] * 2
+    assert grid.type_at(np.array([np.nan, c[0, 0, 0]]), np.array([0.0, np.inf])) == ["non-finite"] * 2
 
 
 def test_flat_is_a_plane():
