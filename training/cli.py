@@ -7,7 +7,7 @@ Distillation (``collect``, ``student``, ``unilegs-eval student``) lives in ``dis
                           [--engine batch|warp] [--device cpu|cuda]
     unilegs-train plot --runs DIR [DIR ...] [--out PNG] [--tag Train/mean_reward]
     unilegs-eval teacher --robot a1 --checkpoint PATH [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard]
-                         [--model builtin|menagerie|MODEL.xml]
+                         [--model builtin|menagerie|MODEL.xml] [--held-out]
                          [--latency-ms MS] [--dynamics nominal|menagerie-like] [--episodes N] [--seed S] [--json PATH]
 """
 
@@ -120,6 +120,48 @@ def train_main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def _held_out_descs(args, desc, cfg: dict) -> list:
+    """(name, description) of each held-out variant of the family the teacher trained on (its run config's
+    ``[family]``); one-line ``ValueError`` when it trained on none. A variant varies the builtin model, so ``--model``
+    is refused."""
+    from unilegs.training.families import family_config, held_out_variants
+
+    if args.model != "builtin":
+        raise ValueError("--held-out varies the builtin model: drop --model")
+    fc = family_config(cfg.get("family"))
+    if not fc.enabled or fc.held_out_count == 0:
+        raise ValueError(
+            f"--held-out: {args.checkpoint} did not train on a morphology family with held-out variants "
+            "([family] enabled = true and held_out_count > 0 in the config.toml beside it)"
+        )
+    return [(f"{desc.name}#held_out{v.index}", v.desc) for v in held_out_variants(desc, fc)]
+
+
+def _pooled(runs: list[dict], names: list[str]) -> dict:
+    """One result over the episodes of every variant (means of the means: each variant has as many episodes)."""
+    keys = ("return", "lin_vel_error", "yaw_rate_error", "tracking", "seconds", "fall_rate")
+    out = {k: float(sum(r[k] for r in runs) / len(runs)) for k in keys}
+    falls: dict[str, int] = {}
+    for r in runs:
+        for t, k in r["falls_by_terrain"].items():
+            falls[t] = falls.get(t, 0) + k
+    per_command = [
+        {
+            "command": c["command"],
+            **{k: sum(r["per_command"][i][k] for r in runs) / len(runs) for k in c if k != "command"},
+        }
+        for i, c in enumerate(runs[0]["per_command"])
+    ]
+    return {
+        **out,
+        "episodes": sum(r["episodes"] for r in runs),
+        "falls_by_terrain": falls,
+        "per_command": per_command,
+        "variant_names": names,
+        "variants": runs,
+    }
+
+
 def _eval_parser() -> argparse.ArgumentParser:
     p = OneLineParser(prog="unilegs-eval", description="Evaluate a policy on fixed seeds and commands.")
     sub = p.add_subparsers(dest="cmd", required=True)
@@ -151,6 +193,11 @@ def _eval_parser() -> argparse.ArgumentParser:
         help="builtin (from the description), menagerie, or an MJCF file (joints by name, its own joint dynamics; "
         "with --terrain its floor is replaced by the terrain)",
     )
+    t.add_argument(
+        "--held-out",
+        action="store_true",
+        help="evaluate on each held-out variant of the family the teacher trained on, not on the robot itself",
+    )
     t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
@@ -177,23 +224,32 @@ def eval_main(argv: list[str] | None = None) -> int:
         print("unilegs-eval: --episodes must be >= 1 and --latency-ms in [0, 100]", file=sys.stderr)
         return 2
     try:
-        res = evaluate_policy(
-            desc,
-            act,
-            terrain=args.terrain,
-            episodes=args.episodes,
-            seed=args.seed,
-            difficulty=args.difficulty,
-            latency_ms=args.latency_ms,
-            dynamics=args.dynamics,
-            model=args.model,
-        )
+        targets = _held_out_descs(args, desc, cfg) if args.held_out else [(desc.name, desc)]
+        runs = [
+            evaluate_policy(
+                d,
+                act,
+                terrain=args.terrain,
+                episodes=args.episodes,
+                seed=args.seed,
+                difficulty=args.difficulty,
+                latency_ms=args.latency_ms,
+                dynamics=args.dynamics,
+                model=args.model,
+            )
+            for _, d in targets
+        ]
     except ValueError as e:  # a model file that does not fit the robot (DescriptionError too): one line
         print(f"unilegs-eval: {e}", file=sys.stderr)
         return 2
+    res = runs[0] if not args.held_out else _pooled(runs, [name for name, _ in targets])
     where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
     if args.model != "builtin":
         where += f", model {args.model}"
+    if args.held_out:
+        where += f", {len(runs)} held-out variants"
+        for name, r in zip(res["variant_names"], runs, strict=True):
+            print(f"  {name}: tracking {r['tracking']:.3f}, falls {r['fall_rate']:.3f}")
     extra = "".join(
         [
             f", latency {args.latency_ms:g} ms" if args.latency_ms else "",

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -131,6 +133,40 @@ def test_eval_cli(run_dir, capsys, monkeypatch):
         assert "was trained for 'go2'" in capsys.readouterr().err
     assert eval_main(["teacher", "--robot", "go2", "--checkpoint", str(run_dir / "model_99.pt")]) == 2
     assert "teacher checkpoint not found" in capsys.readouterr().err
+
+
+def test_eval_on_the_held_out_variants_of_the_teachers_family(tmp_path, capsys, monkeypatch):
+    import shutil
+
+    import unilegs.training.evaluate as ev
+
+    monkeypatch.setattr(ev, "DEFAULT_COMMANDS", ((0.5, 0.0, 0.0),))
+    real = ev.eval_config
+    monkeypatch.setattr(
+        ev, "eval_config", lambda *a, **k: {**real(*a, **k), "env": {**real(*a, **k)["env"], "episode_length_s": 0.3}}
+    )
+    a1 = Path("models/teachers/a1/model_799.pt")
+    shutil.copy(a1, tmp_path / a1.name)
+    config = (a1.parent / "config.toml").read_text()
+    (tmp_path / "config.toml").write_text(config + "\n[family]\nenabled = true\ncount = 2\nheld_out_count = 2\n")
+    out = tmp_path / "held.json"
+    argv = ["teacher", "--robot", "a1", "--checkpoint", str(tmp_path / a1.name), "--held-out", "--json", str(out)]
+    assert eval_main(argv) == 0, capsys.readouterr().err
+    printed = capsys.readouterr().out
+    assert (
+        "a1#held_out0: tracking" in printed and "a1#held_out1: tracking" in printed and "2 held-out variants" in printed
+    )
+    res = json.loads(out.read_text())
+    assert res["variant_names"] == ["a1#held_out0", "a1#held_out1"] and res["episodes"] == 4  # 1 command x 2 x 2
+    assert res["tracking"] == pytest.approx(np.mean([v["tracking"] for v in res["variants"]]))
+    # the committed teacher trained on no family; --held-out with --model is refused too
+    for extra, says in (
+        (["--checkpoint", str(a1)], "did not train on a morphology family"),
+        (["--checkpoint", str(tmp_path / a1.name), "--model", "menagerie"], "drop --model"),
+    ):
+        assert eval_main(["teacher", "--robot", "a1", "--held-out", *extra]) == 2
+        err = capsys.readouterr().err
+        assert says in err and len(err.strip().splitlines()) == 1
 
 
 @pytest.mark.parametrize("content", [b"\x80\x02junk", b"hello", b"PK\x03\x04 truncated"])  # struct, Key, Runtime
