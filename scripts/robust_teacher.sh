@@ -35,3 +35,8 @@ unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --terrai
   --json "$out/eval_mixed_medium.json"
 unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --latency-ms 20 --dynamics menagerie-like \
   --json "$out/eval_lat20_menagerie.json"
+# a teacher that trained across its morphology family: also on the family's held-out variants (flat)
+if python -c "import sys; from unilegs.training.presets import read_config
+sys.exit(0 if read_config(sys.argv[1]).get('family', {}).get('enabled') else 1)" "$out/config.toml"; then
+  unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --held-out --json "$out/eval_held_out.json"
+fi
