@@ -22,7 +22,9 @@ HERE = Path(__file__).resolve().parent
 
 def rollout(robot: str = "a1", steps: int = 40, seed: int = 3) -> dict[str, np.ndarray]:
     """cpu preset (every randomisation item on), flat, 8 envs, 0.3 s episodes (time-outs reset every env twice)."""
-    cfg = load_config("cpu", {"env": {"num_envs": 8, "nthread": 1}, "terrain": {"kind": "flat"}})
+    # critic_frames 0: the critic saw the whole actor history when this was recorded (the preset's default since is 1)
+    env_cfg = {"num_envs": 8, "nthread": 1, "critic_frames": 0}
+    cfg = load_config("cpu", {"env": env_cfg, "terrain": {"kind": "flat"}})
     cfg["env"]["episode_length_s"] = 0.3
     env = LocomotionEnv(load_robot(robot), cfg, seed=seed)
     rng = np.random.default_rng(seed)
