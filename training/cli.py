@@ -22,7 +22,7 @@ from pathlib import Path
 from unilegs.checks import OneLineParser
 from unilegs.robot import available_robots
 from unilegs.training.sim import DEVICES, ENGINES
-from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
+from unilegs.training.terrain import TERRAIN_KINDS
 
 
 def _train_parser() -> argparse.ArgumentParser:
@@ -168,18 +168,9 @@ def _eval_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("teacher", help="evaluate a teacher checkpoint (deterministic: the action mean)")
     t.add_argument("--robot", required=True, choices=available_robots())
     t.add_argument("--checkpoint", required=True)
-    t.add_argument(
-        "--terrain",
-        choices=TERRAIN_KINDS,
-        default="flat",
-        help="flat, mixed (every tile type) or one tile type, at --difficulty (default flat)",
-    )
-    t.add_argument(
-        "--difficulty",
-        choices=tuple(DIFFICULTY),
-        default="medium",
-        help="fixed terrain difficulty; medium = slopes 15 deg, steps 0.15 x leg, rough 4 cm, gaps 0.3 m",
-    )
+    from unilegs.training.distill_cli import add_terrain_args, eval_parser
+
+    add_terrain_args(t)
     t.add_argument("--latency-ms", type=float, default=0.0, help="action latency of every episode (0-100 ms)")
     t.add_argument(
         "--dynamics",
@@ -201,8 +192,6 @@ def _eval_parser() -> argparse.ArgumentParser:
     t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
-    from unilegs.training.distill_cli import eval_parser
-
     eval_parser(sub)
     return p
 

@@ -41,6 +41,7 @@ from unilegs.training.distill import (
     save_student,
 )
 from unilegs.training.students import CheckpointError, load_student
+from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 
 
 def add_parsers(sub) -> None:
@@ -245,26 +246,30 @@ def student_main(args) -> int:
     return 0
 
 
+def add_terrain_args(p) -> None:
+    """``--terrain`` and ``--difficulty``, as every evaluation command takes them."""
+    p.add_argument(
+        "--terrain",
+        choices=TERRAIN_KINDS,
+        default="flat",
+        help="flat, mixed (every tile type) or one tile type, at --difficulty (default flat)",
+    )
+    p.add_argument(
+        "--difficulty",
+        choices=tuple(DIFFICULTY),
+        default="medium",
+        help="fixed terrain difficulty; medium = slopes 15 deg, steps 0.15 x leg, rough 4 cm, gaps 0.3 m",
+    )
+
+
 def eval_parser(sub) -> None:
-    from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 
     e = sub.add_parser("student", help="normalized reward of students vs teachers (the paper's Table III)")
     e.add_argument("--students", nargs="+", required=True, help="student checkpoints (.pt)")
     _teacher_args(e)
     e.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
     e.add_argument("--seed", type=int, default=0)
-    e.add_argument(
-        "--terrain",
-        choices=TERRAIN_KINDS,
-        default="flat",
-        help="flat, mixed (every tile type) or one tile type, at --difficulty (default flat)",
-    )
-    e.add_argument(
-        "--difficulty",
-        choices=tuple(DIFFICULTY),
-        default="medium",
-        help="fixed terrain difficulty; medium = slopes 15 deg, steps 0.15 x leg, rough 4 cm, gaps 0.3 m",
-    )
+    add_terrain_args(e)
     e.add_argument(
         "--model",
         action="append",
