@@ -187,16 +187,39 @@ def validate(cfg: dict, schema: dict, where: str = "config", path: str = "") -> 
 
 def env_config_of(run_cfg: dict) -> dict:
     """The env config to roll a trained policy out in: its run's own config when it fits today's schema, else (a run
-    of an older schema: keys renamed since) the current config of its preset, with a note on stderr."""
+    of an older schema: keys renamed or added since) the current config of its preset with the run's values laid over
+    it where today's schema still has the key, and every switchable item the run did not know of (a table with an
+    ``enabled`` key: a randomisation item, ``[family]``) off, as it was in that run; a note on stderr says so."""
     current = load_config(run_cfg.get("preset", "cpu") if run_cfg.get("preset") in TRAINING_PRESETS else "cpu")
     try:
         validate(run_cfg, current, where="run config")
     except ConfigError as e:
         import sys
 
-        print(f"note: {e}; rolling out in the current {current['preset']} preset's env instead", file=sys.stderr)
-        return current
+        print(
+            f"note: {e}; rolling out in the current {current['preset']} preset's env with the run's own values "
+            "(terrain, randomisation) laid over it and the items it did not have off",
+            file=sys.stderr,
+        )
+        return _overlay(current, run_cfg) | {k: v for k, v in run_cfg.items() if k in RUN_KEYS}
     return run_cfg
+
+
+def _overlay(current: dict, run: dict) -> dict:
+    """``current`` with ``run``'s values where the key still exists with a value of the same kind; tables ``run``
+    lacks that have an ``enabled`` switch come out disabled (the item did not exist when ``run`` trained)."""
+    out: dict = {}
+    for key, default in current.items():
+        if isinstance(default, dict):
+            if key in run and isinstance(run[key], dict):
+                out[key] = _overlay(default, run[key])
+            else:
+                out[key] = _overlay(default, {"enabled": False} if "enabled" in default else {})
+        elif key in run and _same_type(run[key], default):
+            out[key] = run[key]
+        else:
+            out[key] = default
+    return out
 
 
 def runner_config(cfg: dict) -> dict:

@@ -33,6 +33,23 @@ def test_presets_resolve_and_round_trip():
         load_config("gpu-cluster")
 
 
+def test_a_run_of_an_older_schema_rolls_out_in_its_own_terrain_and_randomisation(capsys):
+    """The committed flat Aliengo teacher's config predates renamed keys and the sim-to-real items: collection and
+    DAgger roll it out on its own flat ground with its own randomisation, the items it never had off."""
+    from unilegs.training.presets import env_config_of, read_config
+
+    run = read_config(Path(__file__).parents[2] / "models/teachers/aliengo/config.toml")
+    assert "max_target_step" in run["env"] and "joint_damping" not in run["randomization"]
+    cfg = env_config_of(run)
+    assert "rolling out in the current cpu preset" in capsys.readouterr().err
+    assert load_config("cpu")["terrain"]["kind"] == "mixed" and cfg["terrain"]["kind"] == "flat"
+    assert cfg["robot"] == "aliengo" and "max_target_step" not in cfg["env"]
+    rnd = cfg["randomization"]
+    assert rnd["ground_friction"]["enabled"] and rnd["ground_friction"]["range"] == [0.4, 1.25]
+    assert not any(rnd[k]["enabled"] for k in ("joint_damping", "armature", "action_latency", "obs_noise"))
+    assert not cfg["family"]["enabled"]
+
+
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch 2.13 deprecates torch.jit.script; rsl_rl uses it
 def test_layernorm_model_has_a_layernorm_after_each_hidden_layer():
     obs = TensorDict({"policy": torch.zeros(3, 20)}, batch_size=[3])
