@@ -6,8 +6,8 @@
 # usage: bash scripts/distill_students.sh OUT_DIR ROBOT=TEACHER.pt ...   (one per training robot, plus go2=...)
 #   e.g. bash scripts/distill_students.sh runs/distill7 a1=models/teachers/a1-family/model_N.pt ... \
 #          go2=models/teachers/go2-robust/model_2308.pt
-# Needs MENAGERIE_ROOT for the Menagerie rows (skipped without it). Wall time on the 2-core box, estimated from the
-# README's timings of the same steps ("Table III, measured"): about 100 minutes, most of it the Transformer's.
+# Needs MENAGERIE_ROOT for the Menagerie rows (skipped without it). Wall time on the 2-core box: 107 minutes for the
+# shipped students (step times in models/students/distill_steps.log), 93 of them the Transformer's.
 set -euo pipefail
 out=${1:?usage: distill_students.sh OUT_DIR ROBOT=TEACHER.pt ...}
 shift
