@@ -27,12 +27,15 @@ import os
 import time
 
 import numpy as np
-import torch
 
+# unilegs.training before torch: it sets torch's OpenMP wait policy, which OpenMP reads when torch loads
 from unilegs.robot import load_robot
 from unilegs.training.env import LocomotionEnv
 from unilegs.training.presets import load_config
 from unilegs.training.train import make_runner
+
+# isort: split
+import torch
 
 
 def physics_rate(env: LocomotionEnv, steps: int = 100) -> float:

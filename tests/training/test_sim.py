@@ -1,9 +1,11 @@
 """The engine switch without the warp extra: the default engine is ``mujoco.batch`` itself, importing UniLegs never
-imports Warp, and a choice this installation cannot run is one line and exit code 2 before anything is built."""
+imports Warp, a choice this installation cannot run is one line and exit code 2 before anything is built, and
+torch's OpenMP threads sleep (not spin) between ops, so they leave the cores to MuJoCo's threads."""
 
 from __future__ import annotations
 
 import importlib.util
+import os
 import subprocess
 import sys
 
@@ -34,6 +36,25 @@ def test_importing_the_project_never_imports_warp():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def _openmp_settings(**chosen: str) -> str:
+    """What torch's OpenMP (libgomp) read when torch loaded after a training command's module, as it prints it."""
+    env = {k: v for k, v in os.environ.items() if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+    run = subprocess.run(
+        [sys.executable, "-c", "import unilegs.training.cli, torch; torch.ones(2).sum()"],
+        capture_output=True,
+        text=True,
+        check=True,
+        env=env | chosen | {"OMP_DISPLAY_ENV": "VERBOSE"},
+    )
+    return run.stderr
+
+
+def test_torch_loads_with_openmp_workers_that_sleep_unless_the_user_chose():
+    assert "GOMP_SPINCOUNT = '0'" in _openmp_settings()  # PASSIVE: no spinning after an op (the default: 300000)
+    active = _openmp_settings(OMP_WAIT_POLICY="ACTIVE")
+    assert "OMP_WAIT_POLICY = 'ACTIVE'" in active and "GOMP_SPINCOUNT = '0'" not in active
 
 
 def _refusal(capsys, argv: list[str], tmp_path) -> str:
