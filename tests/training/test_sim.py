@@ -52,7 +52,10 @@ def _openmp_settings(**chosen: str) -> str:
 
 
 def test_torch_loads_with_openmp_workers_that_sleep_unless_the_user_chose():
-    assert "GOMP_SPINCOUNT = '0'" in _openmp_settings()  # PASSIVE: no spinning after an op (the default: 300000)
+    default = _openmp_settings()
+    if "GOMP_SPINCOUNT" not in default:  # a torch build on another OpenMP runtime than GNU libgomp
+        pytest.skip("torch's OpenMP is not libgomp: its settings report differs")
+    assert "GOMP_SPINCOUNT = '0'" in default  # PASSIVE: no spinning after an op (the default: 300000)
     active = _openmp_settings(OMP_WAIT_POLICY="ACTIVE")
     assert "OMP_WAIT_POLICY = 'ACTIVE'" in active and "GOMP_SPINCOUNT = '0'" not in active
 
