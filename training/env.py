@@ -520,5 +520,9 @@ class LocomotionEnv(VecEnv):
             "metrics/terminations",
             "terrain/level",
         ]
+        if self.curriculum.enabled:
+            by_type = self.curriculum.mean_level_by_type()
+            keys += [f"terrain/level_{k}" for k in by_type]
+            values += list(by_type.values())
         t = torch.tensor(values, dtype=torch.float32)
         return {k: t[i] for i, k in enumerate(keys)}

@@ -228,3 +228,9 @@ class Curriculum:
     @property
     def mean_level(self) -> float:
         return float(self.levels.mean())
+
+    def mean_level_by_type(self) -> dict[str, float]:
+        """The mean level of the envs on each terrain type (types with no env are left out): the overall mean
+        hides which terrain holds a run back (a blind policy may climb slopes and stay low on stairs or gaps)."""
+        types = np.asarray(self.grid.col_types)[self.cols]
+        return {t: float(self.levels[types == t].mean()) for t in dict.fromkeys(types.tolist())}

@@ -134,7 +134,13 @@ def test_env_curriculum_levels_go_up_and_down():
     assert done.tolist() == [1.0, 1.0]
     assert list(env.curriculum.levels) == [3, 1]
     assert float(ex["log"]["terrain/level"]) == 2.0  # logged before the resets of this step
+    types = env.terrain.col_types
+    assert types[0] != types[1]  # env 0 and env 1 stand on different terrain types
+    assert float(ex["log"][f"terrain/level_{types[0]}"]) == 2.0  # and per terrain type of the envs' columns
     assert env.episode_progress.tolist() == [0.0, 0.0] and env.episode_commanded.tolist() == [0.0, 0.0]
+    _, _, _, ex = env.step(torch.zeros(2, desc.num_joints))
+    assert float(ex["log"][f"terrain/level_{types[0]}"]) == 3.0 and float(ex["log"][f"terrain/level_{types[1]}"]) == 1.0
+    assert {k for k in ex["log"] if k.startswith("terrain/level_")} == {f"terrain/level_{t}" for t in types[:2]}
 
 
 def test_env_measures_progress_along_the_commands():
