@@ -192,6 +192,7 @@ class Curriculum:
         top = min(int(cfg["max_init_level"]), grid.num_levels - 1)
         self.levels = rng.integers(0, top + 1, size=num_envs) if grid.field is not None else np.zeros(num_envs, int)
         self.cols = np.arange(num_envs) % grid.num_cols
+        self.col_type = np.asarray(grid.col_types)[self.cols]  # each env's terrain type (its column never changes)
         self.jitter = float(cfg["spawn_jitter"])
         self.up_ratio, self.down_ratio = float(cfg["curriculum_up"]), float(cfg["curriculum_down"])
         self.min_path = float(cfg["curriculum_min_path"])
@@ -232,5 +233,4 @@ class Curriculum:
     def mean_level_by_type(self) -> dict[str, float]:
         """The mean level of the envs on each terrain type (types with no env are left out): the overall mean
         hides which terrain holds a run back (a blind policy may climb slopes and stay low on stairs or gaps)."""
-        types = np.asarray(self.grid.col_types)[self.cols]
-        return {t: float(self.levels[types == t].mean()) for t in dict.fromkeys(types.tolist())}
+        return {t: float(self.levels[self.col_type == t].mean()) for t in dict.fromkeys(self.col_type.tolist())}
