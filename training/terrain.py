@@ -192,7 +192,8 @@ class Curriculum:
         top = min(int(cfg["max_init_level"]), grid.num_levels - 1)
         self.levels = rng.integers(0, top + 1, size=num_envs) if grid.field is not None else np.zeros(num_envs, int)
         self.cols = np.arange(num_envs) % grid.num_cols
-        self.col_type = np.asarray(grid.col_types)[self.cols]  # each env's terrain type (its column never changes)
+        col_type = np.asarray(grid.col_types)[self.cols]  # each env's terrain type (its column never changes)
+        self.on_type = {t: col_type == t for t in dict.fromkeys(col_type.tolist())}  # envs per type, built once
         self.jitter = float(cfg["spawn_jitter"])
         self.up_ratio, self.down_ratio = float(cfg["curriculum_up"]), float(cfg["curriculum_down"])
         self.min_path = float(cfg["curriculum_min_path"])
@@ -233,4 +234,4 @@ class Curriculum:
     def mean_level_by_type(self) -> dict[str, float]:
         """The mean level of the envs on each terrain type (types with no env are left out): the overall mean
         hides which terrain holds a run back (a blind policy may climb slopes and stay low on stairs or gaps)."""
-        return {t: float(self.levels[self.col_type == t].mean()) for t in dict.fromkeys(self.col_type.tolist())}
+        return {t: float(self.levels[envs].mean()) for t, envs in self.on_type.items()}
