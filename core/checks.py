@@ -10,7 +10,9 @@ from __future__ import annotations
 import argparse
 import difflib
 import math
+import os
 from collections.abc import Iterable
+from pathlib import Path
 from typing import NoReturn
 
 
@@ -59,6 +61,29 @@ def unknown_keys(where: str, keys: Iterable[str], known: Iterable[str]) -> str |
         parts.append(f"{k!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
     plural = "s" if len(bad) > 1 else ""
     return f"unknown key{plural} in {where or 'top level'}: {', '.join(parts)}; known: {', '.join(known)}"
+
+
+def output_file(flag: str, output: str | Path, suffix: str | None = None, inputs: Iterable[object] = ()) -> Path:
+    """``output`` as a Path if a file can be written there, else ``OSError`` / ``ValueError`` with one line. Checked
+    before minutes of work, so a bad path never costs the result: not a directory, nothing but directories above
+    it, a writable parent, ``suffix`` when given, and none of the ``inputs`` (a run never replaces what it reads)."""
+    path = Path(output)
+    if path.is_dir():
+        raise IsADirectoryError(f"{flag} {output} is a directory; give a file path in it")
+    for given in inputs:
+        if given is not None and path.resolve() == Path(str(given)).resolve():
+            raise ValueError(f"{flag} {output} is the input {given}; nothing here replaces what it reads")
+    if suffix is not None and path.suffix.lower() != suffix:
+        raise ValueError(f"{flag} {output}: give a path ending in {suffix}")
+    parent = path.parent if str(path.parent) else Path(".")
+    for p in (parent, *parent.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise NotADirectoryError(f"{flag} {output}: {p} is not a directory")
+            if p == parent and not os.access(p, os.W_OK):
+                raise PermissionError(f"{flag} {output}: cannot write in {p}")
+            break
+    return path
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -299,6 +299,14 @@ def parse_metadata(meta: dict[str, str]) -> dict:
     return out
 
 
+def _numbers(value: object) -> np.ndarray | None:
+    """A metadata value as a float array, or None where it is not numbers (a string, a ragged list)."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return None
+
+
 def check_policy_metadata(meta: dict, desc: RobotDescription, atol: float = 1e-6) -> None:
     """Refuse a policy that was not made for this robot: every mismatch is listed in one error."""
     if meta.get("contract_version") != CONTRACT_VERSION:
@@ -309,12 +317,16 @@ def check_policy_metadata(meta: dict, desc: RobotDescription, atol: float = 1e-6
         if meta.get(key) != expected[key]:
             problems.append(f"{key}: policy has {meta.get(key)!r}, robot {desc.name!r} needs {expected[key]!r}")
     for key in ("default_pose", "action_center", "action_range", "kp", "kd", "control_hz", "obs_clip"):
-        got, want = np.asarray(meta.get(key, np.nan), dtype=float), np.asarray(expected[key], dtype=float)
-        if got.shape != want.shape or not np.allclose(got, want, atol=atol):
+        got, want = _numbers(meta.get(key, np.nan)), np.asarray(expected[key], dtype=float)
+        if got is None or got.shape != want.shape or not np.allclose(got, want, atol=atol):
             problems.append(f"{key}: policy has {meta.get(key)!r}, robot {desc.name!r} needs {expected[key]!r}")
     got_scales = meta.get("obs_scales", {})
+    if not isinstance(got_scales, dict):
+        problems.append(f"obs_scales: policy has {got_scales!r}, not a table of term -> scale")
+        got_scales = {}
     for name, scale in expected["obs_scales"].items():
-        if not np.allclose(np.asarray(got_scales.get(name, np.nan), dtype=float), np.asarray(scale, dtype=float)):
+        got = _numbers(got_scales.get(name, np.nan))
+        if got is None or got.shape != np.shape(scale) or not np.allclose(got, np.asarray(scale, dtype=float)):
             problems.append(f"obs_scales.{name}: policy has {got_scales.get(name)!r}, runtime uses {scale!r}")
     if problems:
         raise ContractError(f"policy does not match robot {desc.name!r}:\n  - " + "\n  - ".join(problems))

@@ -142,6 +142,8 @@ class PolicyLayout(Stacked):
     @classmethod
     def from_dict(cls, d: dict) -> PolicyLayout:
         """The inverse of ``to_json`` (a file's metadata); checked like a layout file."""
+        if not isinstance(d, dict):
+            raise LayoutError(f"the file's unilegs.layout entry is malformed (a {type(d).__name__}, not a table)")
         try:
             if d.get("layout_version") != LAYOUT_VERSION:
                 raise LayoutError(f"layout version {d.get('layout_version')!r}, runtime reads {LAYOUT_VERSION}")
@@ -173,7 +175,7 @@ class PolicyLayout(Stacked):
                 output_name=str(d.get("output_name", "actions")),
                 sources=tuple(d.get("sources", ())),
             )
-        except (KeyError, TypeError, ValueError, IndexError) as e:
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
             raise LayoutError(f"the file's unilegs.layout entry is malformed ({type(e).__name__}: {e})") from e
         layout.validate()
         return layout

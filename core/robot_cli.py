@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -94,6 +95,8 @@ def import_main(args) -> int:
     if args.torque_limit is not None:
         number("--torque-limit", args.torque_limit, 0.0, 10_000.0, lo_open=True, unit="N m")
     pose = _pose(args.pose)
+    if args.name is not None and not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", args.name):
+        raise ValueError(f"--name {args.name!r}: a robot name is letters, digits, '_', '.' and '-' (no path)")
     if args.output is not None:  # an unwritable or existing output is refused before the model is read
         _check_output(Path(args.output), args.force)
     raw, desc, notes = import_robot(
@@ -128,6 +131,7 @@ def import_main(args) -> int:
     try:  # written beside the target, checked by the loader, then renamed: never a half-written description
         with os.fdopen(fd, "w") as f:
             f.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600; a description is an ordinary file
         load_robot(tmp)
         os.replace(tmp, out)
     finally:
@@ -140,6 +144,12 @@ def import_main(args) -> int:
         + ("" if urdf else f" --model {args.model}")
     )
     return EXIT_OK
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def _check_output(out: Path, force: bool) -> None:

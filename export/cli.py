@@ -15,14 +15,13 @@ uses a dataset written by ``unilegs-train collect`` instead.
 
 from __future__ import annotations
 
-import os
 import pickle
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from unilegs.checks import OneLineParser
+from unilegs.checks import OneLineParser, output_file
 from unilegs.contract import ContractError
 from unilegs.robot import DescriptionError, load_robot
 from unilegs.training.students import (
@@ -117,21 +116,11 @@ def export_teacher(checkpoint: str | Path, output: str | Path | None = None, rec
     return export_policy(policy, desc, out, {"teacher": path.name, "preset": cfg.get("preset")}, recorded)
 
 
-def check_output(output: str | None) -> None:
-    """``-o`` must name a file in a writable directory (``OSError`` with one line otherwise)."""
-    if output is None:
-        return
-    path = Path(output)
-    if path.is_dir():
-        raise IsADirectoryError(f"-o {output} is a directory; give a file path such as {path / 'policy.onnx'}")
-    parent = path.parent if str(path.parent) else Path(".")
-    for p in (parent, *parent.parents):
-        if p.exists():
-            if not p.is_dir():
-                raise NotADirectoryError(f"-o {output}: {p} is not a directory")
-            if p == parent and not os.access(p, os.W_OK):
-                raise PermissionError(f"-o {output}: cannot write in {p}")
-            break
+def check_output(output: str | None, inputs: tuple[str | None, ...] = ()) -> None:
+    """``-o`` must name an ``.onnx`` file in a writable directory, and none of the ``inputs`` (``OSError`` /
+    ``ValueError`` with one line otherwise): an export never replaces the checkpoint or policy it reads."""
+    if output is not None:
+        output_file("-o", output, ".onnx", inputs)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -158,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("give either a checkpoint, or --wrap POLICY with --layout L.toml")
     try:
         # before minutes of export and parity: a directory or an unwritable place for -o is a usage error
-        check_output(args.output)
+        check_output(args.output, (args.checkpoint, args.wrap, args.recorded))
         if not 0 <= args.record_steps <= 10_000:
             raise ContractError(f"--record-steps must be in [0, 10000], got {args.record_steps}")
         if args.wrap:
@@ -170,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             recorded = load_recorded(args.recorded, load_robot(args.robot)) if args.recorded else None
             report = export_student(args.checkpoint, args.robot, args.output, recorded, args.record_steps)
-    except (CheckpointError, DescriptionError, ContractError, OSError) as e:  # FileNotFoundError is an OSError
+    except (CheckpointError, DescriptionError, ContractError, OSError, ValueError) as e:  # FileNotFoundError: OSError
         print(f"unilegs-export: {e}", file=sys.stderr)
         return 2
     print(f"unilegs-export: {report}")

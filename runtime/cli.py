@@ -17,6 +17,8 @@ import threading
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
+
 from unilegs.checks import OneLineParser, number
 from unilegs.contract import ContractError
 from unilegs.hal.base import HalError
@@ -190,6 +192,18 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def _clip_to_ranges(velocity, desc):
+    """``--cmd`` inside the robot's command ranges (the loop clips every command there anyway), with a note where it
+    was outside, so the run and its summary show the command the policy gets, not one it never sees."""
+    lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
+    hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])
+    clipped = np.clip(velocity, lo, hi)
+    for name, given, got, a, b in zip(("vx", "vy", "wz"), velocity, clipped, lo, hi, strict=True):
+        if given != got:
+            print(f"unilegs-run: --cmd {name} {given:g} is outside {desc.name}'s range [{a:g}, {b:g}]; using {got:g}")
+    return tuple(float(v) for v in clipped)
+
+
 def _main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
@@ -198,6 +212,7 @@ def _main(argv: list[str] | None = None) -> int:
     except (DescriptionError, ValueError) as e:
         print(f"unilegs-run: {e}", file=sys.stderr)
         return EXIT_USAGE
+    velocity = _clip_to_ranges(velocity, desc)
 
     policy = None
     policy_path = None if args.no_policy else (args.policy or shipped_policy(desc.name))

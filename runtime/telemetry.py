@@ -72,7 +72,11 @@ class McapRecorder:
             if parent.exists() and not parent.is_dir():
                 raise OSError(f"{parent} is not a directory")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        # "xb", not "wb": a recording never replaces a file (an earlier run, or the policy given by mistake)
+        try:
+            self._file = open(self.path, "xb")  # noqa: SIM115 - closed in close()
+        except FileExistsError:
+            raise OSError(f"{self.path} exists; a recording never replaces a file: give a new path") from None
         # No summary indexes: the writer would keep one chunk index per chunk in memory until close (see
         # _forget_chunk_indexes); without them readers read the file linearly (mcap's Python reader falls back by
         # itself, Foxglove loads it whole) and ``mcap recover`` rebuilds an indexed copy.

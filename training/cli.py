@@ -19,7 +19,7 @@ import pickle
 import sys
 from pathlib import Path
 
-from unilegs.checks import OneLineParser
+from unilegs.checks import OneLineParser, number, output_file
 from unilegs.robot import available_robots
 from unilegs.training.sim import DEVICES, ENGINES
 from unilegs.training.terrain import TERRAIN_KINDS
@@ -75,8 +75,15 @@ def train_main(argv: list[str] | None = None) -> int:
         from unilegs.training.presets import deep_merge, parse_set
         from unilegs.training.train import train
 
-        env = {k: v for k, v in (("num_envs", args.envs), ("engine", args.engine), ("device", args.device)) if v}
+        env = {
+            k: v
+            for k, v in (("num_envs", args.envs), ("engine", args.engine), ("device", args.device))
+            if v is not None
+        }
         try:
+            for flag, value in (("--envs", args.envs), ("--iterations", args.iterations)):
+                if value is not None:  # 0 or -1 would crash minutes later in torch, or train nothing
+                    number(flag, value, 1, 1_000_000, integer=True)
             if args.set and args.resume:
                 raise ValueError("--set with --resume: a resumed run keeps its config.toml (start a new --out)")
             over = deep_merge(parse_set(args.set), {"env": env} if env else {}) or None
@@ -100,7 +107,11 @@ def train_main(argv: list[str] | None = None) -> int:
     if args.cmd == "pack":
         from unilegs.training.train import pack_teacher
 
-        print(f"unilegs-train pack: wrote {pack_teacher(args.run, args.out)}")
+        try:
+            print(f"unilegs-train pack: wrote {pack_teacher(args.run, args.out)}")
+        except (OSError, ValueError) as e:
+            print(f"unilegs-train pack: {e}", file=sys.stderr)
+            return 2
         return 0
     if args.cmd in ("collect", "student"):
         from unilegs.training import distill_cli
@@ -213,6 +224,8 @@ def eval_main(argv: list[str] | None = None) -> int:
         print("unilegs-eval: --episodes must be >= 1 and --latency-ms in [0, 100]", file=sys.stderr)
         return 2
     try:
+        if args.json:  # before minutes of evaluation: a bad path must not cost the result
+            output_file("--json", args.json, ".json", [args.checkpoint])
         targets = _held_out_descs(args, desc, cfg) if args.held_out else [(desc.name, desc)]
         runs = [
             evaluate_policy(
@@ -228,7 +241,7 @@ def eval_main(argv: list[str] | None = None) -> int:
             )
             for _, d in targets
         ]
-    except ValueError as e:  # a model file that does not fit the robot (DescriptionError too): one line
+    except (OSError, ValueError) as e:  # a model file that does not fit the robot (DescriptionError too): one line
         print(f"unilegs-eval: {e}", file=sys.stderr)
         return 2
     res = runs[0] if not args.held_out else _pooled(runs, [name for name, _ in targets])

@@ -29,6 +29,7 @@ import sys
 import time
 from pathlib import Path
 
+from unilegs.checks import number, output_file
 from unilegs.training.distill import (
     DISTILL_PRESETS,
     TEST_ROBOT,
@@ -150,6 +151,15 @@ def collect_main(args) -> int:
         )
         if not teachers:
             return 2
+    try:  # every teacher loads before anything is written or minutes of rollouts spent on the others
+        from unilegs.training.evaluate import load_robot_teacher
+
+        for robot, ckpt in teachers.items():
+            load_robot_teacher(robot, ckpt)
+        output_file("--out", Path(args.out) / "a1.npz")
+    except (OSError, ValueError) as e:
+        print(f"unilegs-train collect: {e}", file=sys.stderr)
+        return 2
     p = DISTILL_PRESETS[args.preset]
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for robot, ckpt in teachers.items():
@@ -166,6 +176,9 @@ def student_main(args) -> int:
     why = _check_devices("student", args.engine, sim_device, args.device)
     try:  # before any training: DAgger's teachers are training robots' (the test robot is never distilled)
         teacher_args(args.teacher, TRAIN_ROBOTS, "a training robot")
+        for flag in ("epochs", "dagger_rounds", "dagger_epochs", "dagger_envs"):
+            if getattr(args, flag) is not None:  # 0 would silently fall back to the preset, -1 crash later
+                number(f"--{flag.replace('_', '-')}", getattr(args, flag), 1, 100_000, integer=True)
     except ValueError as e:
         why = why or f"unilegs-train student: {e}"
     if why:
@@ -173,11 +186,31 @@ def student_main(args) -> int:
         return 2
     device = resolve_device(args.device)
     files = sorted(Path(args.data).glob("*.npz"))
-    datasets = [RobotData.load(f) for f in files]
+    datasets = []
+    for f in files:
+        try:
+            datasets.append(RobotData.load(f))
+        except (
+            Exception
+        ) as e:  # RobotData's checks; numpy: ValueError, OSError, BadZipFile, KeyError for a foreign file
+            why = (str(e).splitlines() or [type(e).__name__])[0]
+            if not why.startswith(str(f)):
+                why = f"{f}: not a pairs file from unilegs-train collect ({why})"
+            print(f"unilegs-train student: {why}", file=sys.stderr)
+            return 2
     datasets = [d for d in datasets if d.robot != TEST_ROBOT]
     if not datasets:
         print(f"unilegs-train student: no datasets in {args.data} (run unilegs-train collect)", file=sys.stderr)
         return 2
+    if args.dagger:  # DAgger's teachers load before minutes of offline training, not after
+        from unilegs.training.evaluate import load_robot_teacher
+
+        try:
+            for robot, ckpt in find_teachers(args.teachers, args.teacher, [d.robot for d in datasets]).items():
+                load_robot_teacher(robot, ckpt)
+        except ValueError as e:
+            print(f"unilegs-train student: {e}", file=sys.stderr)
+            return 2
     p = DISTILL_PRESETS[args.preset]
     epochs = args.epochs or p.epochs
     print(
@@ -294,6 +327,11 @@ def eval_parser(sub) -> None:
 def eval_student_main(args) -> int:
     """Table III; a bad choice is one line and exit code 2, checked before any evaluation, and nothing is written."""
     try:
+        out = Path(args.out)
+        for suffix in (".md", ".json", ".png"):  # before any evaluation: a bad --out must not cost the table
+            output_file(
+                "--out", out.with_suffix(suffix), suffix, [*args.students, *(t.split("=", 1)[-1] for t in args.teacher)]
+            )
         students = {Path(path).stem: load_student(path)[0] for path in args.students}
         teachers, rows = table_plan(args)
         table = normalized_rewards(
@@ -305,7 +343,7 @@ def eval_student_main(args) -> int:
             args.terrain,
             args.difficulty,
         )
-    except ValueError as e:  # CheckpointError, DescriptionError and ConfigError too
+    except (OSError, ValueError) as e:  # CheckpointError, DescriptionError and ConfigError too
         print(f"unilegs-eval: {e}", file=sys.stderr)
         return 2
     where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
@@ -315,7 +353,6 @@ def eval_student_main(args) -> int:
         "/ the return of that row's robot teacher on the same robot (variant) and model"
     )
     print(md)
-    out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".md").write_text(f"{caption}\n\n{md}\n")
     out.with_suffix(".json").write_text(json.dumps(table, indent=2))

@@ -194,6 +194,10 @@ def load_teacher_actor(
         raise FileNotFoundError(f"teacher checkpoint not found: {checkpoint}")
     cfg_path = checkpoint.parent / "config.toml"
     cfg = read_config(cfg_path) if cfg_path.is_file() else load_config("cpu")
+    if (robot or cfg.get("robot")) is None:  # the preset names no robot: only the run's own config.toml does
+        raise ValueError(
+            f"{checkpoint}: no config.toml beside it naming its robot (a teacher folder from unilegs-train)"
+        )
     desc = load_robot(robot or cfg.get("robot"))
     obs_dim = ObservationLayout(desc.num_joints).size
     dummy = TensorDict({"policy": torch.zeros(1, obs_dim)}, batch_size=[1])

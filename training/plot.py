@@ -115,6 +115,13 @@ def plot_evaluations(paths: list[str | Path], out: str | Path) -> Path:
 
     rows = {}
     for p in paths:
-        res = json.loads(Path(p).read_text())
-        rows[evaluation_label(res, Path(p).parent.name)] = {"tracking": res["tracking"], "fall rate": res["fall_rate"]}
+        try:
+            res = json.loads(Path(p).read_text())
+            rows[evaluation_label(res, Path(p).parent.name)] = {
+                "tracking": res["tracking"],
+                "fall rate": res["fall_rate"],
+            }
+        except (json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError, AttributeError) as e:
+            why = f"no {e} entry" if isinstance(e, KeyError) else str(e)
+            raise ValueError(f"{p}: not an evaluation from unilegs-eval teacher --json ({why})") from None
     return grouped_bars(rows, out, "fraction", "Teacher evaluation per terrain, latency and dynamics")

@@ -32,7 +32,10 @@ TRAINING_PRESETS = ("cpu", "paper")
 def _read_toml(name_or_path: str | Path) -> dict:
     path = Path(name_or_path)
     if path.suffix == ".toml" and path.is_file():
-        return tomllib.loads(path.read_text())
+        try:
+            return tomllib.loads(path.read_text())
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise ValueError(f"{path}: not valid TOML ({e})") from None
     res = resources.files(CONFIG_PACKAGE).joinpath("training", f"{name_or_path}.toml")
     if not res.is_file():
         raise ValueError(

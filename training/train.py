@@ -219,15 +219,29 @@ def pack_teacher(run_dir: str | Path, out_dir: str | Path) -> Path:
     """
     import shutil
 
-    ckpt = latest_checkpoint(run_dir)
+    run, out = Path(run_dir), Path(out_dir)
+    # every check before the first byte changes: a pack replaces the destination's model_*.pt
+    if not run.is_dir():
+        raise FileNotFoundError(f"--run {run_dir}: no such run directory")
+    ckpt = latest_checkpoint(run)
     if ckpt is None:
-        raise FileNotFoundError(f"no model_*.pt checkpoint in {run_dir}")
-    state = torch.load(ckpt, map_location="cpu", weights_only=True)
-    out = Path(out_dir)
+        raise FileNotFoundError(f"--run {run_dir}: no model_*.pt checkpoint in it")
+    if not (run / "config.toml").is_file():
+        raise FileNotFoundError(f"--run {run_dir}: no config.toml beside {ckpt.name}")
+    if out.exists() and not out.is_dir():
+        raise NotADirectoryError(f"--out {out_dir} is a file; give a folder such as models/teachers/<robot>")
+    if out.resolve() == run.resolve():
+        raise ValueError(f"--out {out_dir} is the run itself; a pack goes to its own folder")
+    try:
+        state = torch.load(ckpt, map_location="cpu", weights_only=True)
+        actor = state["actor_state_dict"]
+    except Exception as e:  # not a torch pickle, a refused object, or not an rsl_rl checkpoint
+        why = (str(e).splitlines() or [""])[0]
+        raise ValueError(f"{ckpt}: not a teacher checkpoint ({type(e).__name__}: {why})") from None
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("model_*.pt"):
         old.unlink()
     dest = out / ckpt.name  # keeps the model_<iteration>.pt name, so latest_checkpoint finds it
-    torch.save({"actor_state_dict": state["actor_state_dict"], "iter": state.get("iter"), "source": str(ckpt)}, dest)
-    shutil.copy(Path(run_dir) / "config.toml", out / "config.toml")
+    torch.save({"actor_state_dict": actor, "iter": state.get("iter"), "source": str(ckpt)}, dest)
+    shutil.copy(run / "config.toml", out / "config.toml")
     return dest

@@ -46,7 +46,7 @@ def parse_fault(text: str) -> tuple[float, str, object]:
         raise ValueError(f"unknown fault {name!r}; one of {', '.join(FAULTS)}")
     attr, conv = FAULTS[name]
     try:
-        t = number(f"--fault {text}: the time", float(at or 0.0), 0.0, 1e7, unit="s")
+        t = number("the time", float(at or 0.0), 0.0, 1e7, unit="s")
         if conv is None:
             return t, attr, True
         v = conv(value)

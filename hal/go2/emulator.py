@@ -26,10 +26,12 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from unilegs.checks import number
 from unilegs.hal.base import JointCommand
 from unilegs.hal.go2.messages import (
     GO2_LEGS,
     GO2_MOTOR_NAMES,
+    KEY_BITS,
     LOWLEVEL,
     MODE_SERVO,
     FrameError,
@@ -58,6 +60,14 @@ class EmulatorFaults:
     silence: bool = False  # stop sending LowState altogether
 
 
+def _float(text: str) -> float | str:
+    """``text`` as a float, or the text itself (``number`` then names it in its one-line refusal)."""
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 @dataclass
 class RemoteScript:
     """Remote states over time: [(t_from_s, Remote), ...], each held until the next entry."""
@@ -66,7 +76,9 @@ class RemoteScript:
 
     @classmethod
     def parse(cls, text: str) -> RemoteScript:
-        """``"1:L2+A,3:start,5:ly=0.5,9:L2+B"`` (seconds: keys joined by + or stick=value)."""
+        """``"1:L2+A,3:start,5:ly=0.5,9:L2+B"`` (seconds: keys joined by + or stick=value); ``ValueError`` with one
+        line for a time that is not a finite number >= 0, an unknown key or stick, or a stick outside [-1, 1]."""
+        sticks_known = ("lx", "rx", "ry", "ly", "l2")
         steps = []
         for item in filter(None, (s.strip() for s in text.split(","))):
             t, _, spec = item.partition(":")
@@ -74,10 +86,18 @@ class RemoteScript:
             for part in filter(None, spec.split("+")):
                 if "=" in part:
                     name, _, value = part.partition("=")
-                    sticks[name] = float(value)
-                else:
+                    if name not in sticks_known:
+                        raise ValueError(
+                            f"--remote {item!r}: unknown stick {name!r}; sticks: {', '.join(sticks_known)}"
+                        )
+                    sticks[name] = number(f"--remote {item!r}: stick {name}", _float(value), -1.0, 1.0)
+                elif part in KEY_BITS:
                     keys.append(part)
-            steps.append((float(t), Remote.pressing(*keys, **sticks)))
+                else:
+                    raise ValueError(f"--remote {item!r}: unknown key {part!r}; keys: {', '.join(KEY_BITS)}")
+            steps.append(
+                (number(f"--remote {item!r}: the time", _float(t), 0.0, unit="s"), Remote.pressing(*keys, **sticks))
+            )
         return cls(sorted(steps, key=lambda s: s[0]))
 
     def at(self, t: float) -> Remote:

@@ -107,7 +107,15 @@ def build_config(opts: ZenohOptions) -> zenoh.Config:
 
     def put(key: str, value: object, explicit: bool) -> None:
         if explicit or unset(key):
-            conf.insert_json5(key, json.dumps(value))
+            try:
+                conf.insert_json5(key, json.dumps(value))
+            except zenoh.ZError as e:  # e.g. an endpoint that is not <protocol>/<address>: a usage error
+                why = (
+                    "each must be <protocol>/<address>, e.g. tcp/192.168.123.161:7447"
+                    if key.endswith("endpoints")
+                    else (str(e).splitlines() or ["refused by zenoh"])[0]
+                )
+                raise ValueError(f"zenoh {key} {value!r}: {why}") from None
 
     put("mode", mode, True)
     default_connect = [] if opts.serve else [loopback(opts.port)]

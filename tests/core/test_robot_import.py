@@ -19,6 +19,9 @@ MINI = Path(__file__).resolve().parents[1] / "data" / "mini_quadruped" / "mini_q
 def _import(tmp_path: Path, model, *extra: str) -> Path:
     out = tmp_path / "robot.toml"
     assert main(["import", str(model), "-o", str(out), *extra]) == 0
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # an ordinary file, not mkstemp's private 0600
     return out
 
 
@@ -142,6 +145,8 @@ def _bad(tmp_path: Path) -> dict[str, list[str]]:
         "output folder": [str(MINI), "-o", str(tmp_path / "no" / "such" / "r.toml")],
         "output not toml": [str(MINI), "-o", str(tmp_path / "r.json")],
         "nan gain": [str(MINI), "--kp", "nan"],
+        "empty name": [str(MINI), "--name", ""],
+        "name with a path": [str(MINI), "--name", "sub/dir"],
     }
     return cases
 
@@ -167,6 +172,8 @@ def _write(path: Path, text: str) -> Path:
         "output folder",
         "output not toml",
         "nan gain",
+        "empty name",
+        "name with a path",
     ],
 )
 def test_import_bad_input_is_one_line_exit_2_and_writes_nothing(case, tmp_path, capsys, monkeypatch):

@@ -335,6 +335,40 @@ def test_collect_and_student_refuse_a_teacher_of_no_training_robot(tmp_path, cap
     assert "'go2' is not a training robot" in capsys.readouterr().err and not student.exists()
 
 
+def test_collect_and_student_refuse_bad_teachers_and_data_before_any_work(tmp_path, capsys, tiny_data, monkeypatch):
+    """A missing or foreign teacher checkpoint and a foreign pairs file: one line, exit 2, before any rollout or
+    training, nothing written."""
+    import unilegs.training.distill as distill_module
+    from unilegs.training import distill_cli
+    from unilegs.training.cli import train_main
+
+    ran = []
+    monkeypatch.setattr(distill_module, "collect", lambda *a, **k: ran.append("collect"))
+    monkeypatch.setattr(distill_cli, "distill", lambda *a, **k: ran.append("distill"))
+    student_pt = Path(__file__).resolve().parents[2] / "models" / "students" / "mlp.pt"
+    (tmp_path / "t").mkdir()
+    (tmp_path / "t" / "model_1.pt").write_bytes(student_pt.read_bytes())  # a student where a teacher belongs
+    out = tmp_path / "pairs"
+    bad = {"missing": str(tmp_path / "nope.pt"), "student": str(tmp_path / "t" / "model_1.pt")}
+    for path in bad.values():
+        assert train_main(["collect", "--teacher", f"a1={path}", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert "Traceback" not in err and len(err.strip().splitlines()) == 1 and not out.exists(), err
+    data = tmp_path / "data"
+    data.mkdir()
+    for d in tiny_data:
+        d.save(data / f"{d.robot}.npz")
+    student = tmp_path / "s.pt"
+    argv = ["student", "--kind", "mlp", "--data", str(data), "--preset", "tiny", "--out", str(student)]
+    assert train_main([*argv, "--dagger", "--teacher", f"a1={bad['missing']}"]) == 2
+    assert "not found" in capsys.readouterr().err
+    (data / "a1.npz").write_text("junk")
+    assert train_main(argv) == 2
+    err = capsys.readouterr().err
+    assert "a1.npz: not a pairs file" in err and len(err.strip().splitlines()) == 1
+    assert not ran and not student.exists()
+
+
 def test_distill_on_an_explicit_device_returns_a_cpu_model(tiny_data):
     from unilegs.training.distill import distill
 

@@ -276,6 +276,24 @@ def test_fault_and_remote_script_parsing():
     assert script.at(9.0).pressed("start") and np.isclose(script.at(9.0).ly, 0.5)
 
 
+@pytest.mark.parametrize(
+    ("text", "why"),
+    [
+        ("1:foo", "unknown key 'foo'"),
+        ("1:zz=0.5", "unknown stick 'zz'"),
+        ("1:ly=nan", "stick ly must be a finite number in [-1, 1]"),
+        ("1:ly=5", "stick ly must be a finite number in [-1, 1]"),
+        ("nan:L2+A", "the time must be a finite number >= 0"),
+        ("-5:A", "the time must be a finite number >= 0"),
+        ("garbage", "--remote 'garbage': the time"),
+    ],
+)
+def test_bad_remote_script_is_one_line(text, why):
+    """A script the emulator cannot play is refused naming the item, not a KeyError or a NaN stick on the wire."""
+    with pytest.raises(ValueError, match=re.escape(why)):
+        RemoteScript.parse(text)
+
+
 # ---- the robot-network configs of hal/README.md ----------------------------------------------------------------------
 
 README = Path(__file__).resolve().parents[2] / "hal" / "README.md"

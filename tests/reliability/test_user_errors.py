@@ -13,6 +13,12 @@ Rows (issue bullet -> test):
 * ``unilegs-export -o`` a directory -> ``test_export_to_a_directory_is_refused``;
 * a crafted checkpoint pickle -> ``test_crafted_checkpoint_runs_nothing`` (``weights_only=True``).
 
+Found by a review of every command's bad input (session 8), each once a traceback or a lost / replaced file:
+``--record`` onto an existing file, ``unilegs-export -o`` onto its input, ``unilegs-train pack`` onto its run,
+``unilegs-eval --json`` / ``--out`` checked only after the evaluation, ONNX contract entries of the wrong kind,
+zenoh endpoints that are not ``<protocol>/<address>``, counts of 0 or less, ``--cmd`` outside the robot's range,
+preset and evaluation files not named in their error.
+
 Entry points run in-process (``main(argv)``) so each row costs milliseconds; one row per entry point also runs as a
 real subprocess (``test_entry_points_end_user_errors_without_traceback``) to prove the exit code and stderr.
 """
@@ -179,7 +185,7 @@ def test_can_config_that_is_not_utf8_is_refused(tmp_path, capsys):
 # ---- recording ------------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("where", ["file-in-the-way", "directory", "no-permission"])
+@pytest.mark.parametrize("where", ["file-in-the-way", "directory", "no-permission", "existing-file"])
 def test_unwritable_record_path_is_refused_before_the_hal_opens(where, tmp_path, capsys, monkeypatch):
     from unilegs.hal.sim import SimHal
 
@@ -190,6 +196,9 @@ def test_unwritable_record_path_is_refused_before_the_hal_opens(where, tmp_path,
         target = tmp_path / "afile" / "run.mcap"
     elif where == "directory":
         target = tmp_path
+    elif where == "existing-file":  # an earlier recording, or the policy given by mistake: never replaced
+        target = tmp_path / "earlier.mcap"
+        target.write_bytes(b"keep me")
     else:
         if os.geteuid() == 0:
             pytest.skip("root writes anywhere")
@@ -200,6 +209,8 @@ def test_unwritable_record_path_is_refused_before_the_hal_opens(where, tmp_path,
     assert rc == cli.EXIT_USAGE
     assert "cannot record" in one_line_error(capsys, "unilegs-run: ")
     assert not opened
+    if where == "existing-file":
+        assert target.read_bytes() == b"keep me"
 
 
 # ---- robot descriptions ---------------------------------------------------------------------------------------------
@@ -297,6 +308,30 @@ def test_malformed_onnx_is_refused(case, tmp_path, go2, no_hal, capsys):
     assert needle in one_line_error(capsys, "unilegs-run: refusing policy")
 
 
+BAD_METADATA = {  # unilegs.<key> -> a value of the wrong kind (each raised a bare ValueError / AttributeError once)
+    "kp": '"abc"',
+    "control_hz": '"fast"',
+    "obs_scales": "[1, 2]",
+    "layout": '"nonsense"',
+    "default_pose": "[[1, 2], [3]]",
+}
+
+
+@pytest.mark.parametrize("key", list(BAD_METADATA), ids=list(BAD_METADATA))
+def test_policy_with_malformed_metadata_is_refused(key, tmp_path, no_hal, capsys):
+    """A file whose contract entries are of the wrong kind is refused like a mismatched one, before any HAL."""
+    model = onnx.load(str(cli.shipped_policy("go2")))
+    kept = [(p.key, p.value) for p in model.metadata_props if p.key != f"unilegs.{key}"]
+    del model.metadata_props[:]
+    for k, v in [*kept, (f"unilegs.{key}", BAD_METADATA[key])]:  # the shipped student has no layout entry: add it
+        model.metadata_props.add(key=k, value=v)
+    path = tmp_path / "edited.onnx"
+    onnx.save(model, str(path))
+    assert cli.main(["--hal", "sim", "--policy", str(path), "--duration", "1"]) == cli.EXIT_REFUSED
+    err = capsys.readouterr().err
+    assert key in err and "Traceback" not in err
+
+
 def test_well_formed_tiny_onnx_loads(tmp_path, go2):
     """The control case: the same construction with a float32 (1, 12) output is accepted."""
     policy = OnnxPolicy.load(policy_with_graph(tmp_path, "ok", TensorProto.FLOAT, [1, 12]), go2)
@@ -315,6 +350,22 @@ def test_export_to_a_directory_is_refused(tmp_path, capsys):
         assert export_cli.main([str(student), "-o", str(out)]) == 2
         assert "directory" in one_line_error(capsys, "unilegs-export: ")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]  # nothing written
+
+
+def test_export_never_replaces_its_input(tmp_path, capsys):
+    """``-o`` naming the checkpoint itself (or any non-.onnx file) is refused before anything is written."""
+    import shutil
+
+    from unilegs.export import cli as export_cli
+
+    student = tmp_path / "student.pt"
+    shutil.copy(Path(__file__).resolve().parents[2] / "models" / "students" / "mlp_dagger.pt", student)
+    before = student.read_bytes()
+    for out, why in ((student, "is the input"), (tmp_path / "policy.pt", "ending in .onnx")):
+        assert export_cli.main([str(student), "-o", str(out), "--record-steps", "0"]) == 2
+        assert why in one_line_error(capsys, "unilegs-export: ")
+    assert student.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["student.pt"]
 
 
 class _Payload:
@@ -378,6 +429,25 @@ def test_bad_zenoh_config_is_refused(content, tmp_path, capsys):
     assert "Traceback" not in err and err.strip().startswith("unilegs-emulate: --zenoh-config"), err
 
 
+@pytest.mark.parametrize(
+    ("argv", "rc"),
+    [
+        (["--hal", "go2", "--connect", "garbage"], cli.EXIT_USAGE),
+        # the estimator's session opens after the policy checks, where refusals are EXIT_REFUSED
+        (["--hal", "sim", "--lin-vel-source", "zenoh", "--connect", "garbage"], cli.EXIT_REFUSED),
+    ],
+    ids=["go2", "sim-lin-vel"],
+)
+def test_bad_zenoh_endpoint_is_refused(argv, rc, capsys):
+    """zenoh's own refusal of an endpoint (a ZError) becomes one line naming the form it needs."""
+    from unilegs.hal.go2 import emulate_cli
+
+    assert cli.main([*argv, "--no-policy", "--duration", "1"]) == rc
+    assert "<protocol>/<address>" in one_line_error(capsys, "unilegs-run: ")
+    assert emulate_cli.main(["go2", "--listen", "garbage", "--duration", "1"]) == 2
+    assert "<protocol>/<address>" in one_line_error(capsys, "unilegs-emulate: ")
+
+
 @pytest.mark.parametrize("teacher", [False, True], ids=["student", "teacher"])
 def test_junk_checkpoint_is_one_line(teacher, tmp_path, capsys):
     from unilegs.export import cli as export_cli
@@ -407,3 +477,113 @@ def test_crafted_checkpoint_is_refused_on_resume(tmp_path):
     with pytest.raises(pickle.UnpicklingError):
         train("go2", resume=True, out=tmp_path, iterations=1)
     assert not marker.exists(), "the crafted checkpoint ran its code"
+
+
+# ---- unilegs-train pack ----------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("case", ["out-is-run", "no-config", "corrupt", "missing-run", "out-is-file"])
+def test_bad_pack_is_refused_and_the_destination_keeps_its_teacher(case, tmp_path, capsys):
+    """Every check runs before pack deletes the destination's model_*.pt: a bad --run or --out changes nothing."""
+    from unilegs.training.cli import train_main
+
+    run, out = tmp_path / "run", tmp_path / "packed"
+    run.mkdir()
+    out.mkdir()
+    (out / "model_900.pt").write_bytes(b"the committed teacher")
+    (run / "config.toml").write_text('robot = "go2"\n')
+    (run / "model_5.pt").write_bytes(b"not a pickle")  # only "corrupt" gets as far as reading it
+    if case == "no-config":
+        (run / "config.toml").unlink()
+    elif case == "missing-run":
+        run = tmp_path / "nope"
+    if case == "out-is-run":
+        out = run
+    if case == "out-is-file":
+        out = tmp_path / "afile"
+        out.write_text("x")
+    before = {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()}
+    assert train_main(["pack", "--run", str(run), "--out", str(out)]) == 2
+    assert one_line_error(capsys, "unilegs-train pack: ")
+    assert {p: p.read_bytes() for p in tmp_path.rglob("*") if p.is_file()} == before
+
+
+# ---- unilegs-eval outputs -------------------------------------------------------------------------------------------
+GO2_TEACHER = Path(__file__).resolve().parents[2] / "models" / "teachers" / "go2" / "model_799.pt"
+
+
+@pytest.mark.parametrize("where", ["directory", "file-in-the-way", "the-checkpoint"])
+def test_eval_output_path_is_refused_before_any_evaluation(where, tmp_path, capsys, monkeypatch):
+    """``unilegs-eval teacher --json`` and ``student --out`` are checked before minutes of evaluation, not after."""
+    import shutil
+
+    from unilegs.training import distill_cli, evaluate
+    from unilegs.training.cli import eval_main
+
+    ran = []
+    monkeypatch.setattr(evaluate, "evaluate_policy", lambda *a, **k: ran.append(1))
+    monkeypatch.setattr(distill_cli, "normalized_rewards", lambda *a, **k: ran.append(1))
+    ckpt = tmp_path / "model_799.pt"
+    shutil.copy(GO2_TEACHER, ckpt)
+    (tmp_path / "afile").write_text("x")
+    target = {"directory": tmp_path, "file-in-the-way": tmp_path / "afile" / "r", "the-checkpoint": ckpt}[where]
+    suffix = "" if where == "directory" else ".json"
+    argv = ["teacher", "--robot", "go2", "--checkpoint", str(ckpt), "--json", f"{target}{suffix}"]
+    if where == "the-checkpoint":
+        argv[-1] = str(ckpt)
+    assert eval_main(argv) == 2
+    assert one_line_error(capsys, "unilegs-eval: ")
+    student = Path(__file__).resolve().parents[2] / "models" / "students" / "mlp_dagger.pt"
+    out = tmp_path / "afile" / "table3" if where != "directory" else tmp_path / "sub.md"
+    if where == "directory":
+        (tmp_path / "sub.md").mkdir()
+    assert eval_main(["student", "--students", str(student), "--out", str(out.with_suffix(""))]) == 2
+    assert one_line_error(capsys, "unilegs-eval: ")
+    assert not ran
+    assert ckpt.read_bytes() == GO2_TEACHER.read_bytes()
+
+
+# ---- unilegs-train counts -------------------------------------------------------------------------------------------
+BAD_COUNTS = [
+    ["teacher", "--robot", "go2", "--envs", "-1"],
+    ["teacher", "--robot", "go2", "--envs", "0"],
+    ["teacher", "--robot", "go2", "--iterations", "0"],
+    ["student", "--kind", "mlp", "--epochs", "-1"],
+    ["student", "--kind", "mlp", "--dagger-envs", "0"],
+]
+
+
+@pytest.mark.parametrize("argv", BAD_COUNTS, ids=[" ".join(a[-2:]) for a in BAD_COUNTS])
+def test_bad_training_count_is_refused_before_anything_is_made(argv, tmp_path, capsys):
+    """0 or a negative count once fell back to the preset in silence or crashed in torch after the env was built."""
+    from unilegs.training.cli import train_main
+
+    out = tmp_path / "run"
+    extra = ["--out", str(out)] + (["--data", str(tmp_path)] if argv[0] == "student" else [])
+    assert train_main([*argv, *extra]) == 2
+    assert f"{argv[-2]} must be a finite integer" in one_line_error(capsys, "unilegs-train")
+    assert not out.exists()
+
+
+def test_command_outside_the_robots_range_is_clipped_with_a_note(go2, capsys):
+    """``--cmd 100,0,0`` runs at the range's end (where the loop clips it) and says so, and the exit summary's
+    'commanded' is the command the policy got, not 100 m/s next to an achieved 1.2."""
+    assert cli._clip_to_ranges((100.0, 0.1, -9.0), go2) == (1.0, 0.1, go2.command_ranges["wz"][0])
+    out = capsys.readouterr().out
+    assert "--cmd vx 100 is outside go2's range" in out and "--cmd wz -9" in out and "vy" not in out
+
+
+@pytest.mark.parametrize("case", ["preset", "evals-json", "evals-keys"])
+def test_bad_training_file_is_named_in_its_one_line(case, tmp_path, capsys):
+    """A broken preset or evaluation file: the one line names the file, not only the parser's complaint."""
+    from unilegs.training.cli import train_main
+
+    bad = tmp_path / ("bad.toml" if case == "preset" else "bad.json")
+    bad.write_text({"preset": "x = ", "evals-json": "{ not json", "evals-keys": '{"terrain": "flat"}'}[case])
+    if case == "preset":
+        argv = ["teacher", "--robot", "go2", "--preset", str(bad), "--out", str(tmp_path / "run")]
+    else:
+        argv = ["plot", "--evals", str(bad), "--out", str(tmp_path / "p.png")]
+    assert train_main(argv) == 2
+    assert str(bad) in one_line_error(capsys, "unilegs-train")
+    assert sorted(p.name for p in tmp_path.iterdir()) == [bad.name]
