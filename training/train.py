@@ -123,6 +123,20 @@ def latest_checkpoint(run_dir: str | Path) -> Path | None:
     return max(ckpts)[1] if ckpts else None
 
 
+def _read_init(init: str | Path) -> dict:
+    """The checkpoint ``--init`` names, as plain data; one-line ``ValueError`` for anything that is not a teacher's."""
+    try:
+        state = torch.load(init, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as e:  # junk, or objects that could run code: refused in one line
+        why = unsafe_pickle_reason(e) if is_unsafe_pickle(e) else load_error_line(e)
+        raise ValueError(f"--init {init}: not a readable teacher checkpoint ({why})") from e
+    except Exception as e:  # missing, a folder, empty (EOFError), truncated: torch raises many kinds
+        raise ValueError(f"--init {init}: not a readable teacher checkpoint ({load_error_line(e)})") from e
+    if not isinstance(state, dict) or "actor_state_dict" not in state:
+        raise ValueError(f"--init {init}: not a teacher checkpoint (no actor_state_dict)")
+    return state
+
+
 def train(
     robot: str,
     preset: str = "cpu",
@@ -163,6 +177,7 @@ def train(
         cfg["robot"], cfg["seed"] = robot, seed
         cfg["run_name"] = f"{robot}-{preset}-{cfg['terrain']['kind']}"
     check_engine(str(cfg["env"].get("engine", "batch")), str(cfg["env"].get("device", "cpu")))  # before anything
+    init_state = _read_init(init) if init is not None and not resume else None  # before the run folder and env
     run_dir.mkdir(parents=True, exist_ok=True)
     desc = load_robot(cfg.get("robot", robot))
     t0 = time.time()
@@ -177,16 +192,9 @@ def train(
         runner.load(str(ckpt))
         runner.current_learning_iteration += 1  # rsl_rl stores the last finished iteration; continue after it
         print(f"resumed from {ckpt} (iteration {runner.current_learning_iteration})")
-    if init is not None and not resume:
+    if init_state is not None:
         try:
-            state = torch.load(init, map_location="cpu", weights_only=True)
-        except pickle.UnpicklingError as e:  # junk, or objects that could run code: refused in one line
-            why = unsafe_pickle_reason(e) if is_unsafe_pickle(e) else load_error_line(e)
-            raise ValueError(f"--init {init}: not a readable teacher checkpoint ({why})") from e
-        if not isinstance(state, dict) or "actor_state_dict" not in state:
-            raise ValueError(f"--init {init}: not a teacher checkpoint (no actor_state_dict)")
-        try:
-            runner.alg.actor.load_state_dict(state["actor_state_dict"])
+            runner.alg.actor.load_state_dict(init_state["actor_state_dict"])
         except RuntimeError as e:  # another robot's or another network size's actor
             raise ValueError(f"--init {init}: does not fit this actor ({str(e).splitlines()[0]})") from e
         cfg["init"] = str(init)

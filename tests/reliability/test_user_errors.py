@@ -587,3 +587,18 @@ def test_bad_training_file_is_named_in_its_one_line(case, tmp_path, capsys):
     assert train_main(argv) == 2
     assert str(bad) in one_line_error(capsys, "unilegs-train")
     assert sorted(p.name for p in tmp_path.iterdir()) == [bad.name]
+
+
+@pytest.mark.parametrize("what", ["empty", "folder", "missing"])
+def test_unreadable_init_is_refused_before_the_run_folder_and_env(what, tmp_path, capsys):
+    from unilegs.training.cli import train_main
+
+    init = {"empty": tmp_path / "e.pt", "folder": tmp_path / "d", "missing": tmp_path / "nope.pt"}[what]
+    if what == "empty":
+        init.write_bytes(b"")
+    elif what == "folder":
+        init.mkdir()
+    out = tmp_path / "run"
+    assert train_main(["teacher", "--robot", "go2", "--init", str(init), "--out", str(out)]) == 2
+    assert "--init" in one_line_error(capsys, "unilegs-train: ")
+    assert not out.exists()
