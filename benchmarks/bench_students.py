@@ -17,6 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import machine  # benchmarks/machine.py, beside this script
 import numpy as np
 import onnxruntime as ort
 import torch
@@ -76,6 +77,7 @@ def main() -> None:
     args = ap.parse_args()
     go2 = load_robot("go2")
     threads = torch.get_num_threads()
+    print(machine.describe())
     print(
         f"training step, batch 1024, 18 joints (samples/s; 1 thread / {threads} threads) and single-thread ONNX "
         "latency on Go2 (ms, p50 / p99)"

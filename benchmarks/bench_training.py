@@ -35,6 +35,7 @@ from unilegs.training.presets import load_config
 from unilegs.training.train import make_runner
 
 # isort: split
+import machine  # benchmarks/machine.py, beside this script
 import torch
 
 
@@ -106,6 +107,7 @@ def main() -> None:
         over["algorithm"] = alg
     cfg = load_config(args.preset, over)
     a = cfg["algorithm"]
+    print(machine.describe())
     print(
         f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, engine {args.engine} on {args.device}, "
         f"preset {args.preset}, "
