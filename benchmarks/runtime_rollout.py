@@ -4,6 +4,7 @@
     python benchmarks/runtime_rollout.py POLICY.onnx --from-spawn    # WALK starts like a training episode
     python benchmarks/runtime_rollout.py wrapped.onnx --cmd 0.5,0,0 --seconds 10 --model menagerie
     python benchmarks/runtime_rollout.py POLICY.onnx --robot imported.toml --model robot.xml --cmd 0,0.3,0
+    python benchmarks/runtime_rollout.py POLICY.onnx --joint-damping 2     # what-if: the model's leg-joint damping
 
 This is the sim-to-sim check the env evaluation cannot give: the policy goes through the runtime's whole path
 (PASSIVE -> STAND -> WALK, observation assembly, safety limits, watchdogs) exactly as `unilegs-run` runs it. Per
@@ -19,6 +20,7 @@ import sys
 
 import numpy as np
 
+from unilegs.checks import number
 from unilegs.hal.sim import SimHal, SimRobot
 from unilegs.robot import load_robot
 from unilegs.runtime.loop import ControlLoop, LoopConfig
@@ -67,6 +69,14 @@ def main() -> None:
     )
     ap.add_argument("--cmd", action="append", help="vx,vy,wz (repeatable; default: four fixed commands)")
     ap.add_argument(
+        "--joint-damping",
+        type=float,
+        default=None,
+        metavar="D",
+        help="set every leg joint's damping in the model to D N m s/rad (a what-if for one joint-dynamics term: "
+        "the descriptions carry 0.1, Menagerie's Go2 2)",
+    )
+    ap.add_argument(
         "--realtime",
         action="store_true",
         help="physics in its own thread in real time, as unilegs-run runs it (default: lockstep, deterministic)",
@@ -76,14 +86,22 @@ def main() -> None:
         desc = load_robot(args.robot)
         policy = OnnxPolicy.load(args.policy, desc)
         SimRobot(desc, args.model)
+        if args.joint_damping is not None:
+            number("--joint-damping", args.joint_damping, 0.0, 100.0, unit="N m s/rad")
     except ValueError as e:  # DescriptionError and ContractError are ValueErrors
         print(f"runtime_rollout: {e}", file=sys.stderr)
         sys.exit(2)
     pre = (0.0, 0.02, 0.0) if args.from_spawn else (1.0, 2.0, 0.5)
-    print(f"{args.policy} on {desc.name}, {'from spawn' if args.from_spawn else 'after PASSIVE + STAND'}")
+    what = "" if args.joint_damping is None else f", leg-joint damping set to {args.joint_damping:g}"
+    print(
+        f"{args.policy} on {desc.name}, model {args.model}{what}, "
+        f"{'from spawn' if args.from_spawn else 'after PASSIVE + STAND'}"
+    )
     commands = [tuple(float(v) for v in c.split(",")) for c in args.cmd] if args.cmd else COMMANDS
     for cmd in commands:
         hal = SimHal(desc, model=args.model, realtime=args.realtime)
+        if args.joint_damping is not None:  # before open: the stand and the walk both run on the changed model
+            hal.robot.model.dof_damping[hal.robot.vadr] = args.joint_damping
         hal.open()
         # in real time, unilegs-run's sim watchdogs (250 ms): the simulated robot stalls with this process
         safety = SafetyConfig(stale_state_s=0.25, overrun_s=0.25) if args.realtime else SafetyConfig()
