@@ -450,10 +450,13 @@ def dagger(
     device: str = "cpu",
     engine: str | None = None,
     sim_device: str | None = None,
+    env_overrides: dict | None = None,
 ) -> tuple[nn.Module, list[RobotData]]:
     """Student acts, teachers label, aggregate, retrain; ``rounds`` times. Retraining runs on ``device``; the
-    rollouts on ``engine`` / ``sim_device`` (None: each teacher's config), student and teachers acting on the CPU."""
+    rollouts on ``engine`` / ``sim_device`` (None: each teacher's config), student and teachers acting on the CPU;
+    ``env_overrides`` is laid over every teacher's env config for the rollouts (e.g. a damping range)."""
     from unilegs.training.evaluate import load_teacher
+    from unilegs.training.presets import deep_merge
 
     data = {d.robot: d for d in datasets}
     for r in range(rounds):
@@ -466,7 +469,7 @@ def dagger(
                 pairs,
                 num_envs,
                 seed + 100 * (r + 1),
-                with_engine(env_config_of(cfg), engine, sim_device),
+                deep_merge(with_engine(env_config_of(cfg), engine, sim_device), env_overrides or {}),
                 action_noise=0.0,
             )
             data[robot] = data[robot].extend(new)

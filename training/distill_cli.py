@@ -74,6 +74,14 @@ def add_parsers(sub) -> None:
         "--init",
         help="start from this student checkpoint; with --dagger, refine it by DAgger only (no new offline training)",
     )
+    s.add_argument(
+        "--dagger-set",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override one value of every DAgger rollout's env (each teacher's own config otherwise; repeatable), "
+        "e.g. --dagger-set randomization.joint_damping.range=[1.0,2.5] for states at high joint damping",
+    )
     _teacher_args(s)
     s.add_argument("--out", help="checkpoint path (default runs/distill/<kind>.pt)")
     s.add_argument("--seed", type=int, default=0)
@@ -169,6 +177,17 @@ def collect_main(args) -> int:
     return 0
 
 
+def _dagger_overrides(items: list[str]) -> dict:
+    """``--dagger-set`` items as a nested dict, checked against the training config's schema (a typo is one line)."""
+    from unilegs.training.presets import deep_merge, load_config, parse_set, validate
+
+    over = parse_set(items)
+    if over:
+        base = load_config("cpu")
+        validate(deep_merge(base, over), base, where="--dagger-set")
+    return over
+
+
 def student_main(args) -> int:
     from unilegs.training.sim import resolve_device
 
@@ -176,6 +195,7 @@ def student_main(args) -> int:
     why = _check_devices("student", args.engine, sim_device, args.device)
     try:  # before any training: DAgger's teachers are training robots' (the test robot is never distilled)
         teacher_args(args.teacher, TRAIN_ROBOTS, "a training robot")
+        rollout_over = _dagger_overrides(args.dagger_set)
         for flag in ("epochs", "dagger_rounds", "dagger_epochs", "dagger_envs"):
             if getattr(args, flag) is not None:  # 0 would silently fall back to the preset, -1 crash later
                 number(f"--{flag.replace('_', '-')}", getattr(args, flag), 1, 100_000, integer=True)
@@ -265,6 +285,7 @@ def student_main(args) -> int:
             device=device,
             engine=args.engine,
             sim_device=sim_device,
+            env_overrides=rollout_over,
         )
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
@@ -273,7 +294,13 @@ def student_main(args) -> int:
         model,
         out,
         [d.robot for d in datasets],
-        {"best_val_mse": best_val, "history": history, "dagger": args.dagger, "init": args.init},
+        {
+            "best_val_mse": best_val,
+            "history": history,
+            "dagger": args.dagger,
+            "init": args.init,
+            "dagger_env_overrides": rollout_over,
+        },
     )
     print(f"unilegs-train student: wrote {out} (best offline val mse {best_val:.5f}, {seconds:.0f} s)")
     return 0

@@ -246,10 +246,11 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
     import unilegs.training.distill as distill_module
     from unilegs.training.cli import train_main
 
-    envs_used = []
+    envs_used, damping_used = [], []
 
     def recording_rollout(*args, **kwargs):
-        envs_used.append(args[4])  # rollout_pairs(desc, driver, labeller, pairs, num_envs, ...)
+        envs_used.append(args[4])  # rollout_pairs(desc, driver, labeller, pairs, num_envs, seed, env config, ...)
+        damping_used.append(args[6]["randomization"]["joint_damping"]["range"])
         return rollout_pairs(*args, **kwargs)
 
     monkeypatch.setattr(distill_module, "rollout_pairs", recording_rollout)
@@ -281,6 +282,8 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
                 "4",
                 "--teachers",
                 str(teachers),
+                "--dagger-set",
+                "randomization.joint_damping.range=[1.5, 2.0]",
                 "--out",
                 str(dag),
             ]
@@ -295,8 +298,14 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
     # patience 2 cannot stop before the third epoch is logged, so each round prints epochs 0, 1, 2 and no more
     assert log.count("epoch   2 ") == 2 and "epoch   3 " not in log
     assert envs_used == [4] * (2 * len(tiny_data))
+    assert damping_used == [[1.5, 2.0]] * (2 * len(tiny_data))  # --dagger-set over every teacher's own config
     _, meta = load_student(dag)
     assert meta["dagger"] is True and meta["init"] == str(out)
+    assert meta["dagger_env_overrides"] == {"randomization": {"joint_damping": {"range": [1.5, 2.0]}}}
+    bad = ["student", "--kind", "mlp", "--data", str(tmp_path), "--dagger", "--out", str(tmp_path / "x.pt")]
+    assert train_main([*bad, "--dagger-set", "randomization.joint_dampign.range=[1, 2]"]) == 2
+    err = capsys.readouterr().err
+    assert "joint_dampign" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "x.pt").exists()
 
 
 def test_collect_and_student_refuse_devices_this_install_cannot_run(tmp_path, capsys, tiny_data):
