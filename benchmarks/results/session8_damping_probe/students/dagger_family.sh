@@ -1,5 +1,7 @@
 #!/bin/bash
 # DAgger fine-tune of the shipped Transformer with the family teachers (today's CPU trains torch ~4x slower than distill8's)
+# As run in session 8; round 2 was stopped (round 1 was no better). runs/distill9/data came from the collect step of
+# scripts/distill_students.sh with the five family teachers below (anymal: anymal-family).
 set -euo pipefail
 out=runs/ft9; mkdir -p $out
 T="--teacher a1=models/teachers/a1-family/model_3108.pt --teacher aliengo=models/teachers/aliengo-family/model_2325.pt --teacher anymal=models/teachers/anymal-family/model_2022.pt --teacher hexapod=models/teachers/hexapod-family/model_3203.pt --teacher octopod=models/teachers/octopod-family/model_2450.pt"
