@@ -31,6 +31,9 @@ JOINT_MARGIN = 0.05
 """rad the runtime keeps joint targets clear of each mechanical limit (``unilegs.contract.TargetLimits``)."""
 
 
+COMMAND_AXES = ("vx", "vy", "wz")  # the command term of the observation, in this order
+
+
 def target_bounds(lower: np.ndarray, upper: np.ndarray, margin: float = JOINT_MARGIN) -> tuple[np.ndarray, np.ndarray]:
     """The joint range minus the margin, never squeezing a short range by more than a quarter of its half-width."""
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -161,6 +164,12 @@ class RobotDescription:
     def q_range(self) -> np.ndarray:
         """Half-width of each joint's action range (the paper's q_range): a = ±1 reaches its ends."""
         return 0.5 * (self._arr("action_upper") - self._arr("action_lower"))
+
+    @property
+    def command_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of the (vx, vy, wz) command, the order of the observation's command term."""
+        lo, hi = zip(*(self.command_ranges[k] for k in COMMAND_AXES), strict=True)
+        return np.array(lo, dtype=np.float64), np.array(hi, dtype=np.float64)
 
     @property
     def leg_length(self) -> float:

@@ -22,7 +22,7 @@ import numpy as np
 from unilegs.checks import OneLineParser, number
 from unilegs.contract import ContractError
 from unilegs.hal.base import HalError
-from unilegs.robot import DescriptionError, load_robot
+from unilegs.robot import COMMAND_AXES, DescriptionError, load_robot
 from unilegs.runtime.loop import MAX_RATE_HZ, ControlLoop, LoopConfig, StartupError
 from unilegs.runtime.operator import (
     CombinedInput,
@@ -195,10 +195,9 @@ def main(argv: list[str] | None = None) -> int:
 def _clip_to_ranges(velocity, desc):
     """``--cmd`` inside the robot's command ranges (the loop clips every command there anyway), with a note where it
     was outside, so the run and its summary show the command the policy gets, not one it never sees."""
-    lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
-    hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])
+    lo, hi = desc.command_bounds
     clipped = np.clip(velocity, lo, hi)
-    for name, given, got, a, b in zip(("vx", "vy", "wz"), velocity, clipped, lo, hi, strict=True):
+    for name, given, got, a, b in zip(COMMAND_AXES, velocity, clipped, lo, hi, strict=True):
         if given != got:
             print(f"unilegs-run: --cmd {name} {given:g} is outside {desc.name}'s range [{a:g}, {b:g}]; using {got:g}")
     return tuple(float(v) for v in clipped)

@@ -129,9 +129,7 @@ class ControlLoop:
         self.lin_vel = lin_vel_source  # base_lin_vel from an estimator (runtime/estimate.py) where the HAL has none
         self.kp_walk = self.policy_layout.to_robot(self.policy_layout.kp)
         self.kd_walk = self.policy_layout.to_robot(self.policy_layout.kd)
-        lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
-        hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])
-        self.cmd_lo, self.cmd_hi = lo, hi
+        self.cmd_lo, self.cmd_hi = desc.command_bounds
         self.stats = RunStats(period=self.period)
         self.mode = Mode.PASSIVE
         self.fault: Fault | None = None

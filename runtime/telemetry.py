@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from unilegs.checks import output_file
+
 TICK_SCHEMA = {
     "type": "object",
     "title": "unilegs.Tick",
@@ -65,12 +67,7 @@ class McapRecorder:
     def __init__(self, path: str | Path, metadata: dict[str, str] | None = None, flush_s: float = FLUSH_S) -> None:
         from mcap.writer import IndexType, Writer
 
-        self.path = Path(path)
-        if self.path.is_dir():
-            raise OSError(f"--record {self.path} is a directory; give a file path such as {self.path / 'run.mcap'}")
-        for parent in self.path.parents:  # mkdir's own error for a file in the way is "File exists"
-            if parent.exists() and not parent.is_dir():
-                raise OSError(f"{parent} is not a directory")
+        self.path = output_file("--record", path)  # a directory, a file in the way, an unwritable folder: one line
         self.path.parent.mkdir(parents=True, exist_ok=True)
         # "xb", not "wb": a recording never replaces a file (an earlier run, or the policy given by mistake)
         try:

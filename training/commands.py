@@ -9,15 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from unilegs.robot import COMMAND_AXES as AXES
 from unilegs.robot import RobotDescription
-
-AXES = ("vx", "vy", "wz")
 
 
 def command_ranges(desc: RobotDescription, cfg: dict) -> tuple[np.ndarray, np.ndarray]:
     """(lo, hi) per axis: the description's range, intersected with the config's where it gives one."""
-    lo = np.array([desc.command_ranges[k][0] for k in AXES], dtype=np.float64)
-    hi = np.array([desc.command_ranges[k][1] for k in AXES], dtype=np.float64)
+    lo, hi = desc.command_bounds
     for i, k in enumerate(AXES):
         if k in cfg:
             a, b = cfg[k]

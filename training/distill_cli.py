@@ -160,11 +160,8 @@ def collect_main(args) -> int:
         if not teachers:
             return 2
     try:  # every teacher loads before anything is written or minutes of rollouts spent on the others
-        from unilegs.training.evaluate import load_robot_teacher
-
-        for robot, ckpt in teachers.items():
-            load_robot_teacher(robot, ckpt)
-        output_file("--out", Path(args.out) / "a1.npz")
+        _check_teachers(teachers)
+        output_file("--out", Path(args.out) / f"{next(iter(teachers))}.npz")
     except (OSError, ValueError) as e:
         print(f"unilegs-train collect: {e}", file=sys.stderr)
         return 2
@@ -175,6 +172,14 @@ def collect_main(args) -> int:
         data.save(Path(args.out) / f"{robot}.npz")
         print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}")
     return 0
+
+
+def _check_teachers(teachers: dict[str, str]) -> None:
+    """Load every {robot: checkpoint} once, so a missing or foreign one is a one-line ``ValueError`` up front."""
+    from unilegs.training.evaluate import load_robot_teacher
+
+    for robot, ckpt in teachers.items():
+        load_robot_teacher(robot, ckpt)
 
 
 def _dagger_overrides(items: list[str]) -> dict:
@@ -210,9 +215,7 @@ def student_main(args) -> int:
     for f in files:
         try:
             datasets.append(RobotData.load(f))
-        except (
-            Exception
-        ) as e:  # RobotData's checks; numpy: ValueError, OSError, BadZipFile, KeyError for a foreign file
+        except Exception as e:  # RobotData's checks; numpy: ValueError, OSError, BadZipFile, KeyError
             why = (str(e).splitlines() or [type(e).__name__])[0]
             if not why.startswith(str(f)):
                 why = f"{f}: not a pairs file from unilegs-train collect ({why})"
@@ -223,11 +226,8 @@ def student_main(args) -> int:
         print(f"unilegs-train student: no datasets in {args.data} (run unilegs-train collect)", file=sys.stderr)
         return 2
     if args.dagger:  # DAgger's teachers load before minutes of offline training, not after
-        from unilegs.training.evaluate import load_robot_teacher
-
         try:
-            for robot, ckpt in find_teachers(args.teachers, args.teacher, [d.robot for d in datasets]).items():
-                load_robot_teacher(robot, ckpt)
+            _check_teachers(find_teachers(args.teachers, args.teacher, [d.robot for d in datasets]))
         except ValueError as e:
             print(f"unilegs-train student: {e}", file=sys.stderr)
             return 2

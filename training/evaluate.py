@@ -117,9 +117,7 @@ def evaluate_policy(
     commands = DEFAULT_COMMANDS if commands is None else commands
     cfg = eval_config(terrain, cfg, level, difficulty, latency_ms, dynamics, desc.leg_length)
     cmds = np.repeat(np.asarray(commands, dtype=np.float64), episodes, axis=0)
-    lo = np.array([desc.command_ranges[k][0] for k in ("vx", "vy", "wz")])
-    hi = np.array([desc.command_ranges[k][1] for k in ("vx", "vy", "wz")])
-    cmds = np.clip(cmds, lo, hi)
+    cmds = np.clip(cmds, *desc.command_bounds)
     n = len(cmds)
     cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
     env = LocomotionEnv(desc, cfg, num_envs=n, seed=seed, model=model)
@@ -176,7 +174,7 @@ def evaluate_policy(
             "command": list(map(float, c)),
             **{k: float(per_env[k][i * episodes : (i + 1) * episodes].mean()) for k in per_env},
         }
-        for i, c in enumerate(np.clip(np.asarray(commands, dtype=np.float64), lo, hi))
+        for i, c in enumerate(np.clip(np.asarray(commands, dtype=np.float64), *desc.command_bounds))
     ]
     return result
 

@@ -244,8 +244,7 @@ def pack_teacher(run_dir: str | Path, out_dir: str | Path) -> Path:
         state = torch.load(ckpt, map_location="cpu", weights_only=True)
         actor = state["actor_state_dict"]
     except Exception as e:  # not a torch pickle, a refused object, or not an rsl_rl checkpoint
-        why = (str(e).splitlines() or [""])[0]
-        raise ValueError(f"{ckpt}: not a teacher checkpoint ({type(e).__name__}: {why})") from None
+        raise ValueError(f"{ckpt}: not a teacher checkpoint ({load_error_line(e)})") from None
     out.mkdir(parents=True, exist_ok=True)
     for old in out.glob("model_*.pt"):
         old.unlink()
