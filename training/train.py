@@ -23,6 +23,7 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils.logger import Logger
 
 from unilegs.checks import number
+from unilegs.contract import ObservationLayout
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training import distributed
 from unilegs.training.env import LocomotionEnv
@@ -137,6 +138,30 @@ def _read_init(init: str | Path) -> dict:
     return state
 
 
+def _check_init_fits(state: dict, desc: RobotDescription, cfg: dict, init: str | Path) -> None:
+    """One-line ``ValueError`` when ``--init``'s actor is not the one this run builds (another robot's joint count,
+    another network size), found from the shapes alone, before the run folder and the env exist."""
+    if cfg["actor"].get("class_name") != "MLPModel":
+        return  # another actor class: its load_state_dict after the env is built says whether it fits
+    obs = ObservationLayout(desc.num_joints).size
+    dims = [obs, *(int(h) for h in cfg["actor"]["hidden_dims"]), desc.num_joints]
+    want = [(dims[i + 1], dims[i]) for i in range(len(dims) - 1)]
+    weights = sorted(
+        (k for k in state["actor_state_dict"] if re.fullmatch(r"mlp\.\d+\.weight", k)),
+        key=lambda k: int(k.split(".")[1]),
+    )
+    have = [tuple(state["actor_state_dict"][k].shape) for k in weights]
+    if have != want:
+
+        def sizes(shapes: list) -> str:  # (out, in) per layer -> "225 -> 256 -> ... -> 12"
+            return " -> ".join(str(n) for n in [shapes[0][1], *(o for o, _ in shapes)]) if shapes else "none"
+
+        raise ValueError(
+            f"--init {init}: does not fit this actor (its layers {sizes(have)}; {desc.name} with hidden_dims "
+            f"{dims[1:-1]} needs {sizes(want)})"
+        )
+
+
 def train(
     robot: str,
     preset: str = "cpu",
@@ -178,8 +203,10 @@ def train(
         cfg["run_name"] = f"{robot}-{preset}-{cfg['terrain']['kind']}"
     check_engine(str(cfg["env"].get("engine", "batch")), str(cfg["env"].get("device", "cpu")))  # before anything
     init_state = _read_init(init) if init is not None and not resume else None  # before the run folder and env
-    run_dir.mkdir(parents=True, exist_ok=True)
     desc = load_robot(cfg.get("robot", robot))
+    if init_state is not None:
+        _check_init_fits(init_state, desc, cfg, init)
+    run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
     env, runner = make_runner(desc, cfg, str(run_dir), seed)
     if resume:

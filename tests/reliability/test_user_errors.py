@@ -43,7 +43,8 @@ from unilegs.runtime.loop import LoopConfig
 from unilegs.runtime.policy import OnnxPolicy, PolicyError
 from unilegs.runtime.safety import SafetyConfig
 
-GO2_TOML = Path(__file__).resolve().parents[2] / "configs" / "robots" / "go2.toml"
+REPO = Path(__file__).resolve().parents[2]
+GO2_TOML = REPO / "configs" / "robots" / "go2.toml"
 
 
 @pytest.fixture
@@ -601,4 +602,22 @@ def test_unreadable_init_is_refused_before_the_run_folder_and_env(what, tmp_path
     out = tmp_path / "run"
     assert train_main(["teacher", "--robot", "go2", "--init", str(init), "--out", str(out)]) == 2
     assert "--init" in one_line_error(capsys, "unilegs-train: ")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("init", "extra", "says"),
+    [
+        ("models/teachers/hexapod/model_799.pt", [], "(its layers 315 -> 256 -> 128 -> 64 -> 18; go2"),  # 18 joints
+        ("models/teachers/go2/model_799.pt", ["--set", "actor.hidden_dims=[128, 64]"], "needs 225 -> 128 -> 64 -> 12"),
+    ],
+)
+def test_init_of_another_actor_is_refused_before_the_run_folder_and_env(init, extra, says, tmp_path, capsys):
+    from unilegs.training.cli import train_main
+
+    out = tmp_path / "run"
+    argv = ["teacher", "--robot", "go2", "--init", str(REPO / init), *extra, "--out", str(out)]
+    assert train_main(argv) == 2
+    err = one_line_error(capsys, "unilegs-train: ")
+    assert "does not fit this actor" in err and says in err
     assert not out.exists()
