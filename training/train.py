@@ -204,7 +204,7 @@ def train(
     check_engine(str(cfg["env"].get("engine", "batch")), str(cfg["env"].get("device", "cpu")))  # before anything
     init_state = _read_init(init) if init is not None and not resume else None  # before the run folder and env
     desc = load_robot(cfg.get("robot", robot))
-    if init_state is not None:
+    if init_state is not None and init is not None:
         _check_init_fits(init_state, desc, cfg, init)
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
