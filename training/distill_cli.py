@@ -233,10 +233,6 @@ def student_main(args) -> int:
             return 2
     p = DISTILL_PRESETS[args.preset]
     epochs = args.epochs or p.epochs
-    print(
-        f"unilegs-train student: {args.kind} {p.students[args.kind] or '(paper size)'} on "
-        f"{[d.robot for d in datasets]}, {sum(len(d.obs) for d in datasets)} pairs, {epochs} epochs"
-    )
     model, history, best_val, seconds = None, [], float("nan"), 0.0
     if args.init:
         try:
@@ -250,6 +246,13 @@ def student_main(args) -> int:
             )
             return 2
         history, best_val = meta.get("history", []), meta.get("best_val_mse", best_val)
+    # what will train: --init's own network (not the preset's size), and with --dagger no offline epochs
+    size = model.hparams if model is not None else (p.students[args.kind] or "(paper size)")
+    stages = "DAgger only, from --init" if args.init and args.dagger else f"{epochs} epochs"
+    print(
+        f"unilegs-train student: {args.kind} {size} on {[d.robot for d in datasets]}, "
+        f"{sum(len(d.obs) for d in datasets)} pairs, {stages}"
+    )
     if not (args.init and args.dagger):
         res = distill(
             datasets,

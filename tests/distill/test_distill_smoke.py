@@ -212,6 +212,22 @@ def test_student_cli_on_tiny_data(tmp_path, tiny_data, capsys):
     assert "is a mlp student" in capsys.readouterr().err
 
 
+def test_student_cli_says_it_trains_the_init_network_not_the_presets(tmp_path, tiny_data, capsys):
+    """--init brings its own network: the start line names its size (not the preset's) and what will run."""
+    from unilegs.training.cli import train_main
+    from unilegs.training.students import make_student
+
+    for d in tiny_data:
+        d.save(tmp_path / f"{d.robot}.npz")
+    init = tmp_path / "narrow.pt"
+    save_student(make_student("mlp", hidden=[32]), init, [d.robot for d in tiny_data])
+    argv = ["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--init", str(init)]
+    assert train_main([*argv, "--epochs", "2", "--out", str(tmp_path / "more.pt")]) == 0
+    first = capsys.readouterr().out.splitlines()[0]
+    assert "mlp {'hidden': [32]} on ['a1', 'hexapod']" in first and first.endswith("pairs, 2 epochs")
+    assert load_student(tmp_path / "more.pt")[1]["hparams"] == {"hidden": [32]}
+
+
 def test_student_cli_without_data_is_a_clear_error(tmp_path, capsys):
     from unilegs.training.cli import train_main
 
@@ -291,6 +307,7 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
         == 0
     )
     log = capsys.readouterr().out
+    assert log.splitlines()[0].endswith("pairs, DAgger only, from --init")
     per_round = DISTILL_PRESETS["tiny"].dagger_pairs * len(tiny_data)
     start = sum(len(d.obs) for d in tiny_data)
     assert f"dagger round 1: {start + per_round} pairs" in log
