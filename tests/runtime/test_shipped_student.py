@@ -48,5 +48,6 @@ def test_shipped_student_walks_go2_zero_shot(go2_policy, cmd):
         assert dist > 0.5 * cmd[0] * WALK_S, moved  # at least half the commanded distance
     else:
         # a zero command does not walk off; zero-shot, the shipped Transformer-DAgger student still drifts a little
-        # (measured 0.58 m in 8 s, where the 0.5 m/s command walks 4.99 m; the MLP-DAgger shipped before drifted 1.28 m)
+        # (measured 0.23 m in 8 s, where the 0.5 m/s command walks 5.38 m; the session-7 student drifted 0.58 m, the
+        # MLP-DAgger shipped before it 1.28 m)
         assert dist < 1.0, moved
