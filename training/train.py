@@ -145,7 +145,7 @@ def _check_init_fits(state: dict, desc: RobotDescription, cfg: dict, init: str |
         return  # another actor class: its load_state_dict after the env is built says whether it fits
     obs = ObservationLayout(desc.num_joints).size
     dims = [obs, *(int(h) for h in cfg["actor"]["hidden_dims"]), desc.num_joints]
-    want = [(dims[i + 1], dims[i]) for i in range(len(dims) - 1)]
+    want = list(zip(dims[1:], dims[:-1], strict=True))  # (out, in) per layer, as torch stores Linear weights
     weights = sorted(
         (k for k in state["actor_state_dict"] if re.fullmatch(r"mlp\.\d+\.weight", k)),
         key=lambda k: int(k.split(".")[1]),
@@ -202,9 +202,10 @@ def train(
         cfg["robot"], cfg["seed"] = robot, seed
         cfg["run_name"] = f"{robot}-{preset}-{cfg['terrain']['kind']}"
     check_engine(str(cfg["env"].get("engine", "batch")), str(cfg["env"].get("device", "cpu")))  # before anything
-    init_state = _read_init(init) if init is not None and not resume else None  # before the run folder and env
     desc = load_robot(cfg.get("robot", robot))
-    if init_state is not None and init is not None:
+    init_state = None
+    if init is not None and not resume:  # before the run folder and env: unreadable, or another actor's shapes
+        init_state = _read_init(init)
         _check_init_fits(init_state, desc, cfg, init)
     run_dir.mkdir(parents=True, exist_ok=True)
     t0 = time.time()

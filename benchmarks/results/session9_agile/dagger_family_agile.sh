@@ -14,10 +14,6 @@ echo "== $(date -u +%T) dagger" | tee -a $out/steps.log
 unilegs-train student --kind transformer --data runs/distill9/data --init models/students/transformer_dagger.pt --dagger --dagger-rounds 1 --dagger-epochs 3 --dagger-envs 256 --seed 31 \
   --teacher a1=$ck --teacher aliengo=models/teachers/aliengo-family/model_2325.pt --teacher anymal=models/teachers/anymal-family/model_2022.pt --teacher hexapod=models/teachers/hexapod-family/model_3203.pt --teacher octopod=models/teachers/octopod-family/model_2450.pt \
   --out $out/tf_agile.pt > $out/tf_agile.log 2>&1
-unilegs-export $out/tf_agile.pt -o $out/student_agile.onnx --robot go2
 echo "== $(date -u +%T) rollouts" | tee -a $out/steps.log
-for m in builtin menagerie; do
-  python benchmarks/runtime_rollout.py $out/student_agile.onnx --seconds 10 --model $m --cmd 0.5,0,0 --cmd 1.0,0,0 --cmd 0,0.3,0 --cmd 0,0,0.8 --cmd 0,0,0 > $out/rollout_$m.txt 2>&1
-done
-python benchmarks/runtime_rollout.py $out/student_agile.onnx --seconds 10 --joint-damping 2 --cmd 1.0,0,0 --cmd 0,0.3,0 --cmd 0,0,0.8 > $out/rollout_builtin_d2.txt 2>&1
+bash benchmarks/results/session9_agile/go2_rollouts.sh $out/tf_agile.pt $out/student_agile.onnx $out/rollout_
 echo "== $(date -u +%T) done" | tee -a $out/steps.log

@@ -8,10 +8,6 @@ unilegs-train collect --preset cpu --out $out/data_shipped_agile "${T[@]}" > $ou
 echo "== $(date -u +%T) dagger 2" | tee -a $out/steps.log
 unilegs-train student --kind transformer --data $out/data_shipped_agile --init models/students/transformer_dagger.pt --dagger --dagger-rounds 1 --dagger-epochs 3 --dagger-envs 256 --seed 32 \
   "${T[@]}" --out $out/tf_agile2.pt > $out/tf_agile2.log 2>&1
-unilegs-export $out/tf_agile2.pt -o $out/student_agile2.onnx --robot go2
 echo "== $(date -u +%T) rollouts 2" | tee -a $out/steps.log
-for m in builtin menagerie; do
-  python benchmarks/runtime_rollout.py $out/student_agile2.onnx --seconds 10 --model $m --cmd 0.5,0,0 --cmd 1.0,0,0 --cmd 0,0.3,0 --cmd 0,0,0.8 --cmd 0,0,0 > $out/rollout2_$m.txt 2>&1
-done
-python benchmarks/runtime_rollout.py $out/student_agile2.onnx --seconds 10 --joint-damping 2 --cmd 1.0,0,0 --cmd 0,0.3,0 --cmd 0,0,0.8 > $out/rollout2_builtin_d2.txt 2>&1
+bash benchmarks/results/session9_agile/go2_rollouts.sh $out/tf_agile2.pt $out/student_agile2.onnx $out/rollout2_
 echo "== $(date -u +%T) done 2" | tee -a $out/steps.log
