@@ -219,7 +219,7 @@ def rollout_pairs(
     bar = tqdm(total=pairs, desc=f"pairs {desc.name}", unit="pair", leave=False, disable=None)  # terminals only
     with torch.inference_mode():
         while have < pairs:
-            label = np.asarray(labeller(obs), dtype=np.float32)
+            label = np.asarray(_label(labeller, obs, env), dtype=np.float32)
             drive = label if driver is labeller else np.asarray(_drive(driver, obs, env), dtype=np.float32)
             obs_buf.append(obs.copy())
             act_buf.append(np.clip(label, -1.0, 1.0))
@@ -238,6 +238,53 @@ def rollout_pairs(
         env.morph.base_desc.astype(np.float32),
         env.morph.joint_desc.astype(np.float32),
     )
+
+
+class DampingSplitTeacher:
+    """Two teachers of one robot, chosen per env by the env's leg-joint damping: ``damped`` labels the envs whose
+    mean joint damping is >= ``above`` N m s/rad, ``light`` the rest. Why: one teacher trained across 0.1-2.5
+    compromises (it overshoots on lightly damped joints and is slow on damped ones); two teachers, each good in its
+    band, give labels that differ with the damping, which the student can only tell from the observation history."""
+
+    def __init__(self, light, damped, above: float) -> None:
+        self.light, self.damped, self.above = light, damped, float(above)
+
+    def __call__(self, obs: np.ndarray, damping: np.ndarray) -> np.ndarray:
+        heavy = np.asarray(damping) >= self.above
+        light = np.asarray(self.light(obs), dtype=np.float32)
+        if not heavy.any():
+            return light
+        return np.where(heavy[:, None], np.asarray(self.damped(obs), dtype=np.float32), light)
+
+
+def _label(labeller, obs: np.ndarray, env) -> np.ndarray:
+    """The labeller's actions for ``obs``; a ``DampingSplitTeacher`` also gets each env's joint damping."""
+    if isinstance(labeller, DampingSplitTeacher):
+        return labeller(obs, env.randomizer.damping.mean(axis=1))
+    return labeller(obs)
+
+
+def load_labeller(checkpoint: str | Path, damped: tuple[str, float] | None = None):
+    """(description, labeller, env config) of a teacher checkpoint; with ``damped`` = (checkpoint, D), a
+    ``DampingSplitTeacher`` of the two whose rollouts run in the damped teacher's training env (it must draw joint
+    damping across D, or one of the two would label nothing). A one-line ``ValueError`` when they do not fit."""
+    from unilegs.training.evaluate import load_teacher
+
+    desc, act, cfg = load_teacher(checkpoint)
+    if damped is None:
+        return desc, act, cfg
+    path, above = damped
+    ddesc, dact, dcfg = load_teacher(path)
+    if ddesc.name != desc.name:
+        raise ValueError(f"--damped-teacher {path} is a {ddesc.name} teacher, not {desc.name}'s")
+    jd = dcfg.get("randomization", {}).get("joint_damping", {})
+    lo, hi = jd.get("range", (0.0, 0.0))
+    if not (jd.get("enabled") and lo < above <= hi):
+        raise ValueError(
+            f"--damped-teacher {path}: its training env must draw joint damping on both sides of {above:g} "
+            f"(its [randomization.joint_damping]: enabled {jd.get('enabled')}, range {[lo, hi]})"
+        )
+    return desc, DampingSplitTeacher(act, dact, above), dcfg
 
 
 def _drive(driver, obs: np.ndarray, env) -> np.ndarray:
@@ -260,12 +307,12 @@ def collect(
     seed: int = 0,
     engine: str | None = None,
     device: str | None = None,
+    damped: tuple[str, float] | None = None,
 ) -> RobotData:
     """(obs, teacher action) pairs from a teacher checkpoint written by ``unilegs-train teacher``; ``engine`` /
-    ``device`` run the rollouts on another simulator (``--engine warp --device cuda``), the teacher acts on the CPU."""
-    from unilegs.training.evaluate import load_teacher
-
-    desc, act, cfg = load_teacher(teacher_checkpoint)
+    ``device`` run the rollouts on another simulator (``--engine warp --device cuda``), the teacher acts on the CPU;
+    ``damped`` = (checkpoint, D): that teacher labels and drives the envs at joint damping >= D (``load_labeller``)."""
+    desc, act, cfg = load_labeller(teacher_checkpoint, damped)
     return rollout_pairs(desc, act, act, pairs, num_envs, seed, with_engine(env_config_of(cfg), engine, device))
 
 
@@ -451,17 +498,18 @@ def dagger(
     engine: str | None = None,
     sim_device: str | None = None,
     env_overrides: dict | None = None,
+    damped: dict[str, tuple[str, float]] | None = None,
 ) -> tuple[nn.Module, list[RobotData]]:
     """Student acts, teachers label, aggregate, retrain; ``rounds`` times. Retraining runs on ``device``; the
     rollouts on ``engine`` / ``sim_device`` (None: each teacher's config), student and teachers acting on the CPU;
-    ``env_overrides`` is laid over every teacher's env config for the rollouts (e.g. a damping range)."""
-    from unilegs.training.evaluate import load_teacher
+    ``env_overrides`` is laid over every teacher's env config for the rollouts (e.g. a damping range); ``damped``:
+    {robot: (checkpoint, D)}, a second teacher for that robot's states at joint damping >= D (``load_labeller``)."""
     from unilegs.training.presets import deep_merge
 
     data = {d.robot: d for d in datasets}
     for r in range(rounds):
         for robot, ckpt in teachers.items():
-            desc, teacher, cfg = load_teacher(ckpt)
+            desc, teacher, cfg = load_labeller(ckpt, (damped or {}).get(robot))
             new = rollout_pairs(
                 desc,
                 VariantStudent(model, desc.num_joints),  # each env's own variant's descriptors
@@ -579,14 +627,22 @@ def normalized_rewards(
         t = evaluate_policy(row.desc, teachers[row.robot], model=row.model, **conditions)
         out = {"robot": row.robot, "kind": row.kind, "model": row.model, "variant": row.variant, **conditions}
         out |= {"teacher_return": t["return"], "teacher_fall_rate": t["fall_rate"]}
+        out["teacher_per_command"] = per_command(t)
         for name, model in students.items():
             act = student_act_fn(model, row.desc)  # the row's own descriptor: a variant's for a variant
             s = evaluate_policy(row.desc, act, model=row.model, **conditions)
             out[name] = s["return"] / t["return"] if t["return"] > 0 else float("nan")
             out[f"{name}_return"] = s["return"]
             out[f"{name}_fall_rate"] = s["fall_rate"]
+            out[f"{name}_per_command"] = per_command(s)
         table[row.key] = out
     return table
+
+
+def per_command(result: dict) -> list[dict]:
+    """Where a row's return comes from: per command, its return, errors and falls (an ``evaluate_policy`` result)."""
+    keys = ("return", "lin_vel_error", "yaw_rate_error", "fall")
+    return [{"command": c["command"], **{k: c[k] for k in keys}} for c in result["per_command"]]
 
 
 def row_kind(key: str, row: dict) -> str:

@@ -48,6 +48,7 @@ from unilegs.training.terrain import DIFFICULTY, TERRAIN_KINDS
 def add_parsers(sub) -> None:
     c = sub.add_parser("collect", help="roll out every training teacher and store (obs, teacher action) pairs")
     _teacher_args(c)
+    _damped_args(c)
     c.add_argument("--preset", choices=sorted(DISTILL_PRESETS), default="cpu")
     c.add_argument("--out", default="runs/distill/data")
     c.add_argument("--seed", type=int, default=0)
@@ -83,6 +84,7 @@ def add_parsers(sub) -> None:
         "e.g. --dagger-set randomization.joint_damping.range=[1.0,2.5] for states at high joint damping",
     )
     _teacher_args(s)
+    _damped_args(s)
     s.add_argument("--out", help="checkpoint path (default runs/distill/<kind>.pt)")
     s.add_argument("--seed", type=int, default=0)
     _sim_args(
@@ -123,6 +125,31 @@ def _teacher_args(p) -> None:
     p.add_argument("--teacher", action="append", default=[], help="robot=checkpoint, overrides --teachers")
 
 
+def _damped_args(p) -> None:
+    p.add_argument(
+        "--damped-teacher",
+        action="append",
+        default=[],
+        metavar="ROBOT=CHECKPOINT",
+        help="a second teacher of ROBOT: it labels the rollout states whose leg-joint damping is >= --damped-above, "
+        "the robot's teacher the rest; the rollouts run in its training env, which must draw damping on both sides",
+    )
+    p.add_argument("--damped-above", type=float, default=1.0, metavar="D", help="N m s/rad, the split (default 1.0)")
+
+
+def damped_teachers(args) -> dict[str, tuple[str, float]]:
+    """``--damped-teacher`` / ``--damped-above`` as {robot: (checkpoint, D)}; a one-line ``ValueError`` when bad."""
+    items = teacher_args(args.damped_teacher, TRAIN_ROBOTS, "a training robot")
+    above = number("--damped-above", args.damped_above, 0.0, 100.0, unit="N m s/rad")
+    out = {}
+    for item in items:
+        robot, _, path = item.partition("=")
+        if robot in out:
+            raise ValueError(f"--damped-teacher {item}: {robot} already has one")
+        out[robot] = (path, float(above))
+    return out
+
+
 def find_teachers(folder: str, explicit: list[str], robots) -> dict[str, str]:
     from unilegs.training.train import latest_checkpoint
 
@@ -149,6 +176,7 @@ def collect_main(args) -> int:
     try:
         explicit = teacher_args(args.teacher, TRAIN_ROBOTS, "a training robot")  # go2 is never distilled
         teachers = find_teachers(args.teachers, explicit, TRAIN_ROBOTS)
+        damped = damped_teachers(args)
     except ValueError as e:
         print(f"unilegs-train collect: {e}", file=sys.stderr)
         return 2
@@ -160,7 +188,7 @@ def collect_main(args) -> int:
         if not teachers:
             return 2
     try:  # every teacher loads before anything is written or minutes of rollouts spent on the others
-        _check_teachers(teachers)
+        _check_teachers(teachers, damped)
         output_file("--out", Path(args.out) / f"{next(iter(teachers))}.npz")
     except (OSError, ValueError) as e:
         print(f"unilegs-train collect: {e}", file=sys.stderr)
@@ -168,18 +196,26 @@ def collect_main(args) -> int:
     p = DISTILL_PRESETS[args.preset]
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for robot, ckpt in teachers.items():
-        data = collect(ckpt, p.pairs, p.collect_envs, args.seed, engine=args.engine, device=args.device)
+        split = damped.get(robot)
+        data = collect(ckpt, p.pairs, p.collect_envs, args.seed, args.engine, args.device, split)
         data.save(Path(args.out) / f"{robot}.npz")
-        print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}")
+        also = f" (and {split[0]} at joint damping >= {split[1]:g})" if split else ""
+        print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}{also}")
     return 0
 
 
-def _check_teachers(teachers: dict[str, str]) -> None:
-    """Load every {robot: checkpoint} once, so a missing or foreign one is a one-line ``ValueError`` up front."""
+def _check_teachers(teachers: dict[str, str], damped: dict[str, tuple[str, float]] | None = None) -> None:
+    """Load every {robot: checkpoint} (and damped teacher) once, so a missing or foreign one is a one-line
+    ``ValueError`` up front."""
+    from unilegs.training.distill import load_labeller
     from unilegs.training.evaluate import load_robot_teacher
 
     for robot, ckpt in teachers.items():
         load_robot_teacher(robot, ckpt)
+    for robot, split in (damped or {}).items():
+        if robot not in teachers:
+            raise ValueError(f"--damped-teacher {robot}={split[0]}: {robot} has no teacher for the other states")
+        load_labeller(teachers[robot], split)
 
 
 def _dagger_overrides(items: list[str]) -> dict:
@@ -200,6 +236,9 @@ def student_main(args) -> int:
     why = _check_devices("student", args.engine, sim_device, args.device)
     try:  # before any training: DAgger's teachers are training robots' (the test robot is never distilled)
         teacher_args(args.teacher, TRAIN_ROBOTS, "a training robot")
+        damped = damped_teachers(args)
+        if damped and not args.dagger:
+            raise ValueError("--damped-teacher labels DAgger's rollouts: give --dagger (or use it with collect)")
         rollout_over = _dagger_overrides(args.dagger_set)
         for flag in ("epochs", "dagger_rounds", "dagger_epochs", "dagger_envs"):
             if getattr(args, flag) is not None:  # 0 would silently fall back to the preset, -1 crash later
@@ -227,7 +266,7 @@ def student_main(args) -> int:
         return 2
     if args.dagger:  # DAgger's teachers load before minutes of offline training, not after
         try:
-            _check_teachers(find_teachers(args.teachers, args.teacher, [d.robot for d in datasets]))
+            _check_teachers(find_teachers(args.teachers, args.teacher, [d.robot for d in datasets]), damped)
         except ValueError as e:
             print(f"unilegs-train student: {e}", file=sys.stderr)
             return 2
@@ -289,6 +328,7 @@ def student_main(args) -> int:
             engine=args.engine,
             sim_device=sim_device,
             env_overrides=rollout_over,
+            damped=damped,
         )
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
@@ -303,6 +343,7 @@ def student_main(args) -> int:
             "dagger": args.dagger,
             "init": args.init,
             "dagger_env_overrides": rollout_over,
+            "damped_teachers": {r: {"checkpoint": c, "above": d} for r, (c, d) in damped.items()},
         },
     )
     print(f"unilegs-train student: wrote {out} (best offline val mse {best_val:.5f}, {seconds:.0f} s)")

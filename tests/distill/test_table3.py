@@ -110,6 +110,10 @@ def test_held_out_rows_are_normalised_by_the_teacher_on_the_same_variant(
     row = table["a1#held_out0"]
     assert row["kind"] == "held_out" and row["variant"] == 0 and row["robot"] == "a1"
     assert row["mlp"] == pytest.approx(row["mlp_return"] / row["teacher_return"])
+    for who in ("teacher", "mlp"):  # where each return comes from: per command, and they average to it
+        cmds = row[f"{who}_per_command"]
+        assert [c["command"] for c in cmds] == [[0.5, 0.0, 0.0]]
+        assert cmds[0]["return"] == pytest.approx(row[f"{who}_return"]) and cmds[0]["fall"] in (0.0, 1.0)
     # the row's teacher and student both ran on the variant (the student with its descriptor), the a1 row on a1
     assert [fingerprint(d) for d, _ in calls[2:]] == [fingerprint(variant)] * 2
     assert fingerprint(given[-1]) == fingerprint(variant) and fingerprint(calls[0][0]) != fingerprint(variant)
