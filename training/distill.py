@@ -264,27 +264,34 @@ def _label(labeller, obs: np.ndarray, env) -> np.ndarray:
     return labeller(obs)
 
 
-def load_labeller(checkpoint: str | Path, damped: tuple[str, float] | None = None):
+def load_labeller(checkpoint: str | Path, damped: tuple[str, float] | None = None, env_overrides: dict | None = None):
     """(description, labeller, env config) of a teacher checkpoint; with ``damped`` = (checkpoint, D), a
-    ``DampingSplitTeacher`` of the two whose rollouts run in the damped teacher's training env (it must draw joint
-    damping across D, or one of the two would label nothing). A one-line ``ValueError`` when they do not fit."""
-    from unilegs.training.evaluate import load_teacher
+    ``DampingSplitTeacher`` of the two whose rollouts run in the damped teacher's training env (with
+    ``env_overrides`` laid over it, as DAgger's rollouts are): it must draw joint damping across D, or one of the two
+    would label nothing. A one-line ``ValueError`` when they do not fit."""
+    from unilegs.training.evaluate import load_robot_teacher, load_teacher
+    from unilegs.training.presets import deep_merge
 
     desc, act, cfg = load_teacher(checkpoint)
     if damped is None:
         return desc, act, cfg
     path, above = damped
-    ddesc, dact, dcfg = load_teacher(path)
-    if ddesc.name != desc.name:
-        raise ValueError(f"--damped-teacher {path} is a {ddesc.name} teacher, not {desc.name}'s")
-    jd = dcfg.get("randomization", {}).get("joint_damping", {})
-    lo, hi = jd.get("range", (0.0, 0.0))
-    if not (jd.get("enabled") and lo < above <= hi):
-        raise ValueError(
-            f"--damped-teacher {path}: its training env must draw joint damping on both sides of {above:g} "
-            f"(its [randomization.joint_damping]: enabled {jd.get('enabled')}, range {[lo, hi]})"
-        )
+    try:
+        _, dact, dcfg = load_robot_teacher(desc.name, path)
+    except ValueError as e:
+        raise ValueError(f"--damped-teacher {desc.name}={path}: {e}") from None
+    _check_split(path, above, deep_merge(dcfg, env_overrides or {}))
     return desc, DampingSplitTeacher(act, dact, above), dcfg
+
+
+def _check_split(path: str, above: float, cfg: dict) -> None:
+    jd = cfg.get("randomization", {}).get("joint_damping", {})
+    lo, hi = jd.get("range", (0.0, 0.0))
+    if not (jd.get("enabled") and lo < above < hi):
+        raise ValueError(
+            f"--damped-teacher {path}: its rollouts must draw joint damping on both sides of {above:g} "
+            f"([randomization.joint_damping] with any --dagger-set: enabled {jd.get('enabled')}, range {[lo, hi]})"
+        )
 
 
 def _drive(driver, obs: np.ndarray, env) -> np.ndarray:
@@ -509,7 +516,7 @@ def dagger(
     data = {d.robot: d for d in datasets}
     for r in range(rounds):
         for robot, ckpt in teachers.items():
-            desc, teacher, cfg = load_labeller(ckpt, (damped or {}).get(robot))
+            desc, teacher, cfg = load_labeller(ckpt, (damped or {}).get(robot), env_overrides)
             new = rollout_pairs(
                 desc,
                 VariantStudent(model, desc.num_joints),  # each env's own variant's descriptors

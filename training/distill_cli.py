@@ -134,13 +134,18 @@ def _damped_args(p) -> None:
         help="a second teacher of ROBOT: it labels the rollout states whose leg-joint damping is >= --damped-above, "
         "the robot's teacher the rest; the rollouts run in its training env, which must draw damping on both sides",
     )
-    p.add_argument("--damped-above", type=float, default=1.0, metavar="D", help="N m s/rad, the split (default 1.0)")
+    p.add_argument(
+        "--damped-above", type=float, metavar="D", help="N m s/rad, the split of every --damped-teacher (default 1.0)"
+    )
 
 
 def damped_teachers(args) -> dict[str, tuple[str, float]]:
     """``--damped-teacher`` / ``--damped-above`` as {robot: (checkpoint, D)}; a one-line ``ValueError`` when bad."""
-    items = teacher_args(args.damped_teacher, TRAIN_ROBOTS, "a training robot")
-    above = number("--damped-above", args.damped_above, 0.0, 100.0, unit="N m s/rad")
+    items = teacher_args(args.damped_teacher, TRAIN_ROBOTS, "a training robot", flag="--damped-teacher")
+    if args.damped_above is not None and not items:
+        raise ValueError("--damped-above splits the states of a --damped-teacher: give one")
+    given = 1.0 if args.damped_above is None else args.damped_above
+    above = number("--damped-above", given, 0.0, 100.0, unit="N m s/rad")
     out = {}
     for item in items:
         robot, _, path = item.partition("=")
@@ -197,14 +202,16 @@ def collect_main(args) -> int:
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for robot, ckpt in teachers.items():
         split = damped.get(robot)
-        data = collect(ckpt, p.pairs, p.collect_envs, args.seed, args.engine, args.device, split)
+        data = collect(ckpt, p.pairs, p.collect_envs, args.seed, engine=args.engine, device=args.device, damped=split)
         data.save(Path(args.out) / f"{robot}.npz")
         also = f" (and {split[0]} at joint damping >= {split[1]:g})" if split else ""
         print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}{also}")
     return 0
 
 
-def _check_teachers(teachers: dict[str, str], damped: dict[str, tuple[str, float]] | None = None) -> None:
+def _check_teachers(
+    teachers: dict[str, str], damped: dict[str, tuple[str, float]] | None = None, env_overrides: dict | None = None
+) -> None:
     """Load every {robot: checkpoint} (and damped teacher) once, so a missing or foreign one is a one-line
     ``ValueError`` up front."""
     from unilegs.training.distill import load_labeller
@@ -215,7 +222,7 @@ def _check_teachers(teachers: dict[str, str], damped: dict[str, tuple[str, float
     for robot, split in (damped or {}).items():
         if robot not in teachers:
             raise ValueError(f"--damped-teacher {robot}={split[0]}: {robot} has no teacher for the other states")
-        load_labeller(teachers[robot], split)
+        load_labeller(teachers[robot], split, env_overrides)
 
 
 def _dagger_overrides(items: list[str]) -> dict:
@@ -266,7 +273,8 @@ def student_main(args) -> int:
         return 2
     if args.dagger:  # DAgger's teachers load before minutes of offline training, not after
         try:
-            _check_teachers(find_teachers(args.teachers, args.teacher, [d.robot for d in datasets]), damped)
+            found = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
+            _check_teachers(found, damped, rollout_over)
         except ValueError as e:
             print(f"unilegs-train student: {e}", file=sys.stderr)
             return 2
@@ -493,14 +501,16 @@ def model_arg(item: str) -> tuple[str, str]:
     return robot, model
 
 
-def teacher_args(items: list[str], robots: list[str], what: str = "a robot of the table") -> list[str]:
+def teacher_args(
+    items: list[str], robots: list[str], what: str = "a robot of the table", flag: str = "--teacher"
+) -> list[str]:
     """``--teacher robot=checkpoint`` items, refused in one line when they are not that or name another robot."""
     for item in items:
         robot, sep, path = item.partition("=")
         if not sep or not path:
-            raise ValueError(f"--teacher {item}: give robot=checkpoint")
+            raise ValueError(f"{flag} {item}: give robot=checkpoint")
         if robot not in robots:
-            raise ValueError(f"--teacher {item}: {robot!r} is not {what} ({', '.join(robots)})")
+            raise ValueError(f"{flag} {item}: {robot!r} is not {what} ({', '.join(robots)})")
     return items
 
 
