@@ -2,9 +2,8 @@
 # Candidate: the shipped student (session 9) + one DAgger round with the session-9 teacher set, A1's teacher swapped
 # for a1-yaw; a fresh collection with that set; then the Go2 rollouts (builtin, Menagerie, builtin at damping 2).
 set -uo pipefail
-out=runs/s10; export MENAGERIE_ROOT=/work/shared/menagerie
-a1=$(ls models/teachers/a1-yaw/model_*.pt)
-T=(--teacher a1=$a1 --teacher aliengo=models/teachers/aliengo/model_1399.pt --teacher anymal=models/teachers/anymal-robust/model_2921.pt --teacher hexapod=models/teachers/hexapod/model_799.pt --teacher octopod=models/teachers/octopod/model_799.pt)
+source benchmarks/results/session10_yaw/teachers.sh
+T=(--teacher "a1=$yaw" "${T4[@]}")
 echo "== $(date -u +%T) collect (shipped set, a1-yaw)" | tee -a $out/steps.log
 unilegs-train collect --preset cpu --out $out/data_yaw "${T[@]}" > $out/collect_yaw.log 2>&1
 echo "== $(date -u +%T) dagger" | tee -a $out/steps.log
