@@ -2,8 +2,8 @@
 # The a1-damped teacher (session 11): a specialist for A1's heavily damped joints. a1-yaw fine-tuned 30 more minutes
 # with joint damping drawn uniformly over 1.0-2.5 N m s/rad only (a1-yaw: 0.1-2.5), the rest of its recipe kept
 # (across A1's family, tracking kernel exp(-10 err^2), yaw tracking weight 1.0). Why: a1-yaw turns at 1.16x the
-# command at damping 0.1 and 0.83x at 2 (0.929 / 0.662 rad/s for 0.8): one blind policy across the whole range
-# compromises its gain; the split labeller (--damped-teacher) can give each band its own teacher.
+# command at damping 0.1 and 0.83x at 2 (0.929 / 0.662 rad/s for 0.8). Hypothesis tested: one blind policy across
+# the whole range compromises its gain, so a policy of the heavy band alone turns faster there (it did not: README).
 # Packed to models/teachers/a1-damped, then scored through the runtime on A1 at joint damping 1, 2 and 2.5.
 set -uo pipefail
 export MENAGERIE_ROOT=/work/shared/menagerie
