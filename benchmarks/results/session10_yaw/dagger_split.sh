@@ -17,9 +17,5 @@ if [ "$round" = 1 ]; then
 else
   init=$out/tf_split.pt name=split2 seed=35
 fi
-echo "== $(date -u +%T) dagger ($name)" | tee -a $out/steps.log
-unilegs-train student --kind transformer --data $out/data_split --init $init --dagger --dagger-rounds 1 --dagger-epochs 3 --dagger-envs 256 --seed $seed \
-  --teachers $out/no_teachers "${A1_SPLIT[@]}" "${T4[@]}" --out $out/tf_$name.pt > $out/tf_$name.log 2>&1
-echo "== $(date -u +%T) rollouts ($name)" | tee -a $out/steps.log
-bash benchmarks/results/session9_agile/go2_rollouts.sh $out/tf_$name.pt $out/student_$name.onnx $out/rollout_${name}_
-echo "== $(date -u +%T) done ($name)" | tee -a $out/steps.log
+dagger_round transformer $out/data_split $init $seed $out/tf_$name.pt $out/student_$name.onnx $out/rollout_${name}_ \
+  --teachers $out/no_teachers "${A1_SPLIT[@]}" "${T4[@]}"

@@ -20,9 +20,5 @@ if [ ! -f $out/data_split_agile/a1.npz ]; then
 fi
 if [ "$kind" = transformer ]; then init=models/students/transformer_dagger.pt name=tf_sa
 else init=models/students/mlp_dagger.pt name=mlp_sa; fi
-echo "== $(date -u +%T) dagger ($name)" | tee -a $out/steps.log
-unilegs-train student --kind $kind --data $out/data_split_agile --init $init --dagger --dagger-rounds 1 --dagger-epochs 3 \
-  --dagger-envs 256 --seed 42 --teachers runs/s10/no_teachers "${A1[@]}" "${T4[@]}" --out $out/$name.pt > $out/$name.log 2>&1
-echo "== $(date -u +%T) rollouts ($name)" | tee -a $out/steps.log
-bash benchmarks/results/session9_agile/go2_rollouts.sh $out/$name.pt $out/student_$name.onnx $out/rollout_${name}_
-echo "== $(date -u +%T) done ($name)" | tee -a $out/steps.log
+dagger_round $kind $out/data_split_agile $init 42 $out/$name.pt $out/student_$name.onnx $out/rollout_${name}_ \
+  --teachers runs/s10/no_teachers "${A1[@]}" "${T4[@]}"

@@ -7,8 +7,5 @@ source benchmarks/results/session10_yaw/teachers.sh
 out=runs/s11
 terrain=${1:?flat or mixed} student=${2:-tf_sa}
 echo "== $(date -u +%T) table3 $terrain ($student)" | tee -a $out/steps.log
-unilegs-eval student --students $out/$student.pt --teachers $out/../s10/no_teachers \
-  --teacher a1=models/teachers/a1-agile/model_1216.pt "${T4[@]}" --teacher go2=models/teachers/go2-robust/model_2308.pt \
-  --terrain $terrain --difficulty medium --episodes 2 --held-out --model menagerie --out $out/table3_${student}_$terrain \
-  > $out/table3_${student}_$terrain.log 2>&1
+table3 $terrain $out/table3_${student}_$terrain $out/$student.pt
 echo "== $(date -u +%T) done table3 $terrain" | tee -a $out/steps.log
