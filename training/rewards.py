@@ -57,6 +57,7 @@ class RewardState:
     air_time_threshold: float
     max_swing_time: float
     power_distribution_exponent: float
+    swing_gate: str = "lin"  # what swing_height is multiplied by: SWING_GATES
 
 
 # ---- the paper's Table II --------------------------------------------------------------------------------------------
@@ -121,16 +122,24 @@ def feet_air_time(s: RewardState) -> np.ndarray:
     return r * _moving(s)
 
 
+SWING_GATES = ("lin", "lin_ang")
+
+
 def swing_height(s: RewardState) -> np.ndarray:
-    """Mean over feet of min(h / h_des, 1) for feet in the air (< max_swing_time), times lin_vel_tracking.
+    """Mean over feet of min(h / h_des, 1) for feet in the air (< max_swing_time), times the tracking gate.
 
     Pays for lifting feet (the gait) without a clock. The cap stops a foot held up from paying forever; the product
     with the tracking term makes lifting feet pay only while the robot moves as commanded (ungated, a 2-minute
-    probe learned to step in place instead of walking).
+    probe learned to step in place instead of walking). Gate ``lin``: lin_vel_tracking only, so on a turn command
+    (no linear velocity asked) high slow swings pay in full however slowly the robot turns; ``lin_ang``: times
+    ang_vel_tracking too, so they pay only while it also turns as commanded.
     """
     lifted = (~s.contact) & (s.air_time < s.max_swing_time)
     h = np.clip(s.foot_height / s.clearance_height, 0.0, 1.0)
-    return np.mean(h * lifted, axis=1) * _moving(s) * lin_vel_tracking(s)
+    gate = lin_vel_tracking(s)
+    if s.swing_gate == "lin_ang":
+        gate = gate * ang_vel_tracking(s)
+    return np.mean(h * lifted, axis=1) * _moving(s) * gate
 
 
 def stand_still(s: RewardState) -> np.ndarray:
@@ -174,9 +183,14 @@ PAPER_TERMS = (
 )
 
 
-def reward_params(cfg: dict, leg_length: float) -> dict[str, float]:
-    """The RewardState parameters of a [rewards] config table (defaults: base.toml only)."""
+def reward_params(cfg: dict, leg_length: float) -> dict[str, float | str]:
+    """The RewardState parameters of a [rewards] config table (defaults: base.toml only; ``swing_gate`` "lin" when
+    absent, as in the configs of runs from before it existed)."""
+    gate = cfg.get("swing_gate", "lin")
+    if gate not in SWING_GATES:
+        raise ValueError(f"rewards.swing_gate must be one of {', '.join(SWING_GATES)}, got {gate!r}")
     return {
+        "swing_gate": gate,
         "tracking_coef": float(cfg["tracking_coef"]),
         "clearance_height": float(cfg["clearance_height"]) * leg_length,
         "air_time_threshold": float(cfg["air_time_threshold"]),

@@ -86,6 +86,23 @@ def test_gated_extras():
     assert R.lin_vel_tracking(state(lin_vel=np.array([[1.0, 0.5, 0.0]])))[0] == 1.0
 
 
+def test_swing_gate_lin_ang_also_needs_the_turn():
+    lin = R.swing_height(state())[0]
+    both = R.swing_height(state(swing_gate="lin_ang"))[0]
+    assert both == pytest.approx(lin * math.exp(-4 * 0.2**2), rel=1e-12)  # wz 0.5 for 0.3
+    turning = state(swing_gate="lin_ang", ang_vel=np.array([[0.2, -0.1, 0.3]]))
+    assert R.swing_height(turning)[0] == pytest.approx(lin, rel=1e-12)  # turning as commanded: the same as "lin"
+
+
+def test_swing_gate_from_config():
+    rewards = load_config("cpu")["rewards"]
+    assert R.reward_params(rewards, 0.4)["swing_gate"] == "lin"
+    old = {k: v for k, v in rewards.items() if k != "swing_gate"}  # a run's config.toml from before the key
+    assert R.reward_params(old, 0.4)["swing_gate"] == "lin"
+    with pytest.raises(ValueError, match="swing_gate must be one of lin, lin_ang"):
+        R.reward_params({**rewards, "swing_gate": "ang"}, 0.4)
+
+
 def test_paper_weights_in_the_config():
     scales = load_config("cpu")["rewards"]["scales"]
     paper = {
