@@ -1,14 +1,12 @@
 """Training throughput: physics-only, env-only and end-to-end PPO env-steps/s, per robot.
 
     python benchmarks/bench_training.py [--robots go2 octopod] [--terrain flat] [--iterations 10] [--envs 256]
-                                        [--repeats 3] [--epochs E --minibatches M] [--pd mujoco|python]
-                                        [--engine warp [--device cuda]]
+                                        [--repeats 3] [--epochs E --minibatches M] [--engine warp [--device cuda]]
 
 * physics-only: the env's own ``mujoco.batch.Batch`` stepped ``decimation`` physics steps per env step with fixed
   controls (no PD, no observations, no rewards): the ceiling for this model and thread count;
 * env-only: ``LocomotionEnv.step`` with random actions a ~ N(0, 0.5^2) (the spread of a fresh cpu-preset policy),
-  PD every physics step (``--pd``: in MuJoCo's servos, one rollout call, or in Python, one step call per physics
-  step), rewards, resets and observations included;
+  PD every physics step, rewards, resets and observations included;
 * end-to-end: rsl-rl-lib ``OnPolicyRunner.learn`` with the cpu preset (rollout + GAE + PPO update), env-steps per
   wall-clock second over whole iterations.
 
@@ -96,15 +94,12 @@ def main() -> None:
     p.add_argument("--epochs", type=int, default=None, help="PPO epochs (default: the preset's)")
     p.add_argument("--minibatches", type=int, default=None, help="PPO mini-batches (default: the preset's)")
     p.add_argument("--critic-frames", type=int, default=None, help="actor frames the critic sees (default: preset's)")
-    p.add_argument("--pd", default=None, choices=("auto", "mujoco", "python"), help="[env] pd (default: the preset's)")
     p.add_argument("--engine", default="batch", choices=("batch", "warp"))
     p.add_argument("--device", default="cpu", choices=("cpu", "cuda"))
     args = p.parse_args()
     over: dict = {"terrain": {"kind": args.terrain}, "env": {"engine": args.engine, "device": args.device}}
     if args.envs:
         over["env"]["num_envs"] = args.envs
-    if args.pd:
-        over["env"]["pd"] = args.pd
     if args.critic_frames is not None:
         over["env"]["critic_frames"] = args.critic_frames
     alg = {k: v for k, v in (("num_learning_epochs", args.epochs), ("num_mini_batches", args.minibatches)) if v}
@@ -115,7 +110,6 @@ def main() -> None:
     print(machine.describe())
     print(
         f"cores {os.cpu_count()}, torch threads {torch.get_num_threads()}, engine {args.engine} on {args.device}, "
-        f"PD {cfg['env'].get('pd', 'auto')}, "
         f"preset {args.preset}, "
         f"terrain {args.terrain}, envs {cfg['env']['num_envs']}, {cfg['actor']['hidden_dims']} nets, PPO "
         f"{a['num_learning_epochs']} epochs x {a['num_mini_batches']} mini-batches, critic sees "

@@ -6,11 +6,8 @@ One policy step (50 Hz), top to bottom:
    with the contract's ``TargetLimits`` (step, torque band, joint range: the runtime's safety filter, same code);
 2. ``decimation`` (4) physics steps at 200 Hz, each with our PD (``unilegs.contract.pd_torque``; kp / kd / motor
    strength randomised per env and joint, the encoder reading offset per joint) evaluated on the current joint
-   state, exactly as a motor driver (and the sim HAL) does. With ``[env] pd = mujoco`` (the batch engine's default)
-   the law runs in MuJoCo's actuators, made PD servos with per-env gains (``sim.pd_servo_model``), and one
-   ``rollout`` call runs the four steps; with ``python`` (Warp's) the torques are computed here and MuJoCo integrates
-   torque motors, one call per physics step: the same law, the same trajectories (``tests/training/test_pd.py``).
-   With action latency d (physics steps, per env) the first d substeps still track the previous target;
+   state, exactly as a motor driver (and the sim HAL) does; MuJoCo only integrates torque motors. With action
+   latency d (physics steps, per env) the first d substeps still track the previous target;
 3. read the state, compute the reward terms (``unilegs.training.rewards``) and the terminations (tilt, trunk height,
    non-finite state) and time-outs;
 4. advance commands and pushes, auto-reset the finished envs (curriculum, new physical parameters, new state; with
@@ -25,13 +22,10 @@ Sensor timing is the HAL's: after ``mj_step`` MuJoCo's sensors describe the stat
 both the HAL and this env read them right after stepping. After ``set_state`` or a reset, ``mj_forward`` makes them
 describe the state just written (again as the HAL's ``reset``).
 
-Everything is vectorised numpy over envs (no per-env Python loops); with the PD in MuJoCo no Python runs per physics
-step.
+Everything is vectorised numpy over envs (no per-env Python loops); the only per-physics-step Python work is the PD.
 """
 
 from __future__ import annotations
-
-from typing import cast
 
 import mujoco
 import mujoco.batch
@@ -57,7 +51,7 @@ from unilegs.training.commands import CommandSampler
 from unilegs.training.families import family_config, training_variants
 from unilegs.training.randomization import DomainRandomizer
 from unilegs.training.rewards import RewardFunction, RewardState, reward_params
-from unilegs.training.sim import RolloutSimulator, Simulator, make_simulator, pd_mode, pd_servo_model
+from unilegs.training.sim import Simulator, make_simulator
 from unilegs.training.terrain import Curriculum, build_terrain
 from unilegs.training.variants import VariantSlots
 
@@ -108,14 +102,12 @@ class LocomotionEnv(VecEnv):
         self.terrain = build_terrain(cfg["terrain"], desc.leg_length, self.rng)
         knees = bool(env_cfg["knee_collision"])
         self.model, joint_names = load_model(desc, model, self.terrain.field, knees)  # a file: its own dynamics
+        self.batch: Simulator = make_simulator(self.model, self.num_envs, env_cfg)  # [env] engine / device / nthread
         m = self.model
         self.binding = b = RobotBinding.of(m, desc, joint_names)
         if b.feet is None:  # rewards, contacts and spawn heights need them
             raise ValueError(f"model {model!r} has no foot sites named {', '.join(desc.foot_names)}")
         self._qidx, self._vidx, self._aidx = as_index(b.qpos), as_index(b.dof), as_index(b.actuator)
-        self.pd = pd_mode(env_cfg, m, b.actuator)  # [env] pd: our PD law in MuJoCo's servos or in Python
-        sim_model = pd_servo_model(m, b.actuator) if self.pd == "mujoco" else m
-        self.batch: Simulator = make_simulator(sim_model, self.num_envs, env_cfg)  # [env] engine / device / nthread
         self._quat_s, self._gyro_s = b.sensors["imu_quat"], b.sensors["imu_gyro"]
         self._feet = b.feet
         self.qpos, self.qvel = self.batch.bind("qpos"), self.batch.bind("qvel")
@@ -175,13 +167,6 @@ class LocomotionEnv(VecEnv):
         # raw sensor readings after each substep of the last policy step (slot 0: before it), for observation latency
         self._readings = np.zeros((self.decimation + 1, N, 7 + 2 * n))
         self.tau = np.zeros((N, n))
-        if self.pd == "mujoco":  # the servos' per-env gains and force caps, written before every policy step
-            bt = self.batch
-            self._gain, self._bias = bt.expand("actuator_gainprm"), bt.expand("actuator_biasprm")
-            self._force, self._torque_cap = bt.expand("actuator_forcerange"), bt.expand("actuator_ctrlrange")
-            self._control = np.zeros((N, self.decimation, m.nu))  # the rollout's ctrl per physics step
-            sizes = {"actuator_force": m.nu, "sensordata": m.nsensordata, "qpos": m.nq, "qvel": m.nv}
-            self._records = {k: np.zeros((N, self.decimation, w)) for k, w in sizes.items()}  # filled by each call
         self.dq_prev = np.zeros((N, n))
         self.air_time = np.zeros((N, nf))
         self.last_contact = np.zeros((N, nf), dtype=bool)
@@ -217,21 +202,18 @@ class LocomotionEnv(VecEnv):
         record = bool(r.obs_latency.any())
         if record:
             self._readings[0] = self._readings[self.decimation]
-        if self.pd == "mujoco":
-            self._physics_in_mujoco(targets, held, late, record)
-        else:
-            for j in range(self.decimation):
-                target_j = targets if late is None else np.where(late > j, held, targets)
-                q = q_meas if j == 0 else self.qpos[:, self._qidx] + r.joint_offset
-                tau = strength * pd_torque(target_j, q, self.qvel[:, self._vidx], kp, kd, lim)
-                self.ctrl[:, self._aidx] = tau
-                try:
-                    self.batch.step()
-                except mujoco.batch.SimulationError as e:  # those sims kept their state: end their episodes
-                    self._unstable[e.ids] = True
-                if record and j + 1 < self.decimation:  # the last substep's are read after resets
-                    self._readings[j + 1] = self._raw_readings()
-            self.tau = tau
+        for j in range(self.decimation):
+            target_j = targets if late is None else np.where(late > j, held, targets)
+            q = q_meas if j == 0 else self.qpos[:, self._qidx] + r.joint_offset
+            tau = strength * pd_torque(target_j, q, self.qvel[:, self._vidx], kp, kd, lim)
+            self.ctrl[:, self._aidx] = tau
+            try:
+                self.batch.step()
+            except mujoco.batch.SimulationError as e:  # those sims kept their state: end their episodes
+                self._unstable[e.ids] = True
+            if record and j + 1 < self.decimation:  # the last substep's are read after resets
+                self._readings[j + 1] = self._raw_readings()
+        self.tau = tau
         action_prev2, action_prev = self.action_prev, self.action
         self.action_prev, self.action = action_prev, a
 
@@ -347,33 +329,6 @@ class LocomotionEnv(VecEnv):
         return {k: int(v.shape[1]) for k, v in self._obs.items()}
 
     # ---- internals --------------------------------------------------------------------------------------------------
-    def _physics_in_mujoco(self, targets: np.ndarray, held: np.ndarray, late: np.ndarray | None, record: bool) -> None:
-        """The policy step's physics steps in one ``rollout`` call, the PD law in the servos (``pd_servo_model``).
-
-        The same law as ``pd_torque`` x strength, term for term: force = s kp (target - offset - q) - s kd qd, capped
-        at s x the torque limit (and at the motor's own limit, its control range); ctrl = target - encoder offset."""
-        r, a, d = self.randomizer, self._aidx, self.decimation
-        s = r.strength
-        kp, kd, cap = s * self.kp * r.kp_scale, s * self.kd * r.kd_scale, s * self.torque_limit
-        self._gain[:, a, 0], self._bias[:, a, 1], self._bias[:, a, 2] = kp, -kp, -kd
-        self._force[:, a, 0] = np.maximum(-cap, self._torque_cap[:, a, 0])
-        self._force[:, a, 1] = np.minimum(cap, self._torque_cap[:, a, 1])
-        new = targets - r.joint_offset
-        if late is None:
-            self._control[:, :, a] = new[:, None]
-        else:
-            old = held - r.joint_offset
-            self._control[:, :, a] = np.where((late > np.arange(d))[..., None], old[:, None], new[:, None])
-        out = self._records if record else {"actuator_force": self._records["actuator_force"]}
-        try:
-            cast(RolloutSimulator, self.batch).rollout(d, control=self._control, record=tuple(out), out=out)
-        except mujoco.batch.SimulationError as e:  # those sims kept their state: end their episodes
-            self._unstable[e.ids] = True
-        self.tau = out["actuator_force"][:, -1][:, a]
-        if record:  # substeps 0 .. d-2 (the last substep's are read after resets)
-            for j in range(d - 1):
-                self._readings[j + 1] = self._raw_from(out["sensordata"][:, j], out["qpos"][:, j], out["qvel"][:, j])
-
     def _state(self, ids: np.ndarray | slice = slice(None)) -> dict:
         """Privileged state of envs: trunk velocities (body frame), gravity, joints, feet, heights above ground."""
         qpos, qvel = self.qpos[ids], self.qvel[ids]
@@ -412,13 +367,9 @@ class LocomotionEnv(VecEnv):
 
     def _raw_readings(self, ids: np.ndarray | slice = slice(None)) -> np.ndarray:
         """(k, 7 + 2n) what the robot reports now: gyro, IMU quaternion, encoder q (with its offset), dq."""
-        return self._raw_from(self.sensordata[ids], self.qpos[ids], self.qvel[ids], ids)
-
-    def _raw_from(
-        self, sd: np.ndarray, qpos: np.ndarray, qvel: np.ndarray, ids: np.ndarray | slice = slice(None)
-    ) -> np.ndarray:
-        q = qpos[:, self._qidx] + self.randomizer.joint_offset[ids]
-        return np.concatenate([sd[:, self._gyro_s], sd[:, self._quat_s], q, qvel[:, self._vidx]], axis=1)
+        sd = self.sensordata[ids]
+        q = self.qpos[ids][:, self._qidx] + self.randomizer.joint_offset[ids]
+        return np.concatenate([sd[:, self._gyro_s], sd[:, self._quat_s], q, self.qvel[ids][:, self._vidx]], axis=1)
 
     def _frame(
         self, ids: np.ndarray | slice = slice(None), delayed: bool = False, fresh: np.ndarray | None = None

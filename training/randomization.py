@@ -2,10 +2,10 @@
 
 Why per simulation: a Batch shares one model, but ``batch.expand(field)`` gives any model field its own value in each
 simulation, so ground friction, link masses, joint friction and contact softness differ per env without a model per
-env. Motor strength, kp / kd scales and encoder offsets belong to our PD law, not to the model: they are per-env,
-per-joint arrays the env applies in its PD (written into the servos' gains, or used in Python); latencies are per-env
-counts of physics steps. Pushes are velocity kicks on the trunk; observation noise perturbs the raw sensor values
-before ``observation_frame`` builds the frame (so the frame itself is always the contract's).
+env. Motor strength, kp / kd scales and encoder offsets are not MuJoCo parameters here: our PD runs in Python, so
+they are per-env, per-joint arrays the env applies in its PD; latencies are per-env counts of physics steps. Pushes
+are velocity kicks on the trunk; observation noise perturbs the raw sensor values before ``observation_frame`` builds
+the frame (so the frame itself is always the contract's).
 
 Sim-to-real items (the reference models of these robots use joint damping 2 and armature 0.01, real motors differ
 from their nominal gains, encoders are calibrated to a few hundredths of a radian, links add 0-20 ms of latency):

@@ -209,9 +209,7 @@ def check_env_matches_variants(env: LocomotionEnv) -> None:
 
 
 def test_env_kinematics_and_dynamics_per_env_equal_the_variants_model(a1):
-    cfg = family_cfg(count=3)
-    cfg["env"]["pd"] = "python"  # the batch's actuators stay torque motors, as in the variant's own model
-    env = LocomotionEnv(a1, cfg, num_envs=6, seed=1)
+    env = LocomotionEnv(a1, family_cfg(count=3), num_envs=6, seed=1)
     assert len(set(env.variant.tolist())) > 1
     check_env_matches_variants(env)
     before = env.variant.copy()

@@ -121,15 +121,8 @@ def record_substeps(env: LocomotionEnv) -> list[dict]:
     return seen
 
 
-def python_pd(cfg: dict) -> dict:
-    """The PD in Python, one step call per physics step, so that ``record_substeps`` sees each (``test_pd.py``
-    shows the servo path simulates the same)."""
-    cfg["env"]["pd"] = "python"
-    return cfg
-
-
 def test_action_latency_delays_the_new_target_by_the_drawn_physics_steps(go2):
-    cfg = python_pd(eval_config("flat"))
+    cfg = eval_config("flat")
     env = LocomotionEnv(go2, cfg, num_envs=5, seed=0)
     r = env.randomizer
     r.action_latency[:] = np.arange(5)  # 0 .. 4 physics steps (0 .. 20 ms)
@@ -138,7 +131,7 @@ def test_action_latency_delays_the_new_target_by_the_drawn_physics_steps(go2):
     seen = record_substeps(env)
     env.step(torch.full((5, go2.num_joints), 0.5))
     new = env.prev_targets
-    assert len(seen) == env.decimation
+    assert len(seen) == env.decimation  # one step call per physics step, each recorded
     assert np.abs(new - held).max() > 0.1
     kp, kd = env.kp * r.kp_scale, env.kd * r.kd_scale
     for j, s in enumerate(seen):
@@ -151,7 +144,7 @@ def test_action_latency_delays_the_new_target_by_the_drawn_physics_steps(go2):
 
 
 def test_observation_latency_reads_the_state_of_l_physics_steps_ago(go2):
-    env = LocomotionEnv(go2, python_pd(eval_config("flat")), num_envs=3, seed=0)
+    env = LocomotionEnv(go2, eval_config("flat"), num_envs=3, seed=0)
     env.randomizer.obs_latency[:] = [0, 1, 2]
     env.step(torch.zeros(3, go2.num_joints))
     seen = record_substeps(env)

@@ -1,7 +1,7 @@
 """Session 12 probe: on damped joints, what stops a policy from turning (or stepping sideways) faster?
 
     python benchmarks/results/session12_saturation/saturation_probe.py ROBOT CHECKPOINT [--model menagerie]
-    (teacher checkpoints; output: saturation_probe.txt)
+    (teacher checkpoints; outputs in this folder: saturation_probe_*.txt)
 
 One policy in the evaluation env (``unilegs.training.evaluate.eval_config``: no randomisation, flat), 8 envs per
 command, 10 s, the first 2 s dropped, deterministic actions, at the nominal joint dynamics and at menagerie-like
