@@ -30,13 +30,10 @@ fi
 unilegs-train pack --run "$run" --out "$out"
 cp "$run.log" "$out/train.log"
 ckpt=$(ls "$out"/model_*.pt)
-unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --json "$out/eval_flat.json"
-unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --terrain mixed --difficulty medium \
-  --json "$out/eval_mixed_medium.json"
-unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --latency-ms 20 --dynamics menagerie-like \
-  --json "$out/eval_lat20_menagerie.json"
+bash scripts/eval_teacher.sh "$robot" "$ckpt" "$out"  # flat, medium mixed, 20 ms + menagerie-like
 # a teacher that trained across its morphology family: also on the family's held-out variants (flat)
 if python -c "import sys; from unilegs.training.presets import read_config
 sys.exit(0 if read_config(sys.argv[1]).get('family', {}).get('enabled') else 1)" "$out/config.toml"; then
+  # 2 episodes per command x 8 variants: 128 episodes
   unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 2 --held-out --json "$out/eval_held_out.json"
 fi

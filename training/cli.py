@@ -200,7 +200,12 @@ def _eval_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="evaluate on each held-out variant of the family the teacher trained on, not on the robot itself",
     )
-    t.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
+    t.add_argument(
+        "--episodes",
+        type=int,
+        default=8,
+        help="episodes per command (default 8: 64 episodes; a fall rate near 10 %% cannot be told from 16)",
+    )
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--json", default=None, help="also write the metrics to this JSON file")
     eval_parser(sub)

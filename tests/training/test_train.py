@@ -167,7 +167,8 @@ def test_eval_on_the_held_out_variants_of_the_teachers_family(tmp_path, capsys, 
     config = (a1.parent / "config.toml").read_text()
     (tmp_path / "config.toml").write_text(config + "\n[family]\nenabled = true\ncount = 2\nheld_out_count = 2\n")
     out = tmp_path / "held.json"
-    argv = ["teacher", "--robot", "a1", "--checkpoint", str(tmp_path / a1.name), "--held-out", "--json", str(out)]
+    argv = ["teacher", "--robot", "a1", "--checkpoint", str(tmp_path / a1.name), "--held-out", "--episodes", "2"]
+    argv += ["--json", str(out)]
     assert eval_main(argv) == 0, capsys.readouterr().err
     printed = capsys.readouterr().out
     assert (
