@@ -3,9 +3,9 @@
     python benchmarks/results/session12_saturation/gap_probe.py ROBOT CHECKPOINT [--depth M] WIDTH ...
 
 The evaluation env (no randomisation) with every tile a `gaps` tile of WIDTH x leg (the training config's
-`gap_width` pinned; `gap_depth` M, default the training's 1.0 m), 32 envs spawned on the platform with a random
-heading, commanded vx 0.5 for 10 s (the ring is ~1 m from the spawn point, so every env meets it): the share of envs
-that fell (terminated before the time-out) and the mean distance walked before the fall or the end.
+`gap_width` pinned; depth M at every level, default the training's deepest, 1.0 m), 32 envs spawned on the platform
+with a random heading, commanded vx 0.5 for 10 s (the ring is ~1 m from the spawn point, so every env meets it): the
+share of envs that fell (terminated before the time-out) and the mean distance walked before the fall or the end.
 """
 
 from __future__ import annotations
@@ -23,7 +23,8 @@ ENVS, STEPS = 32, 500
 
 def probe(desc, act, base: dict, width: float, depth: float) -> str:
     cfg = eval_config("gaps", base, leg_length=desc.leg_length)
-    cfg["terrain"]["gap_width"], cfg["terrain"]["gap_depth"] = [width, width], depth
+    t = cfg["terrain"]
+    t["gap_width"], t["gap_depth"], t["gap_depth_start"] = [width, width], depth, depth  # one depth at every level
     cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
     env = LocomotionEnv(desc, cfg, num_envs=ENVS, seed=1)
     env.commands.resampling = False
@@ -50,7 +51,8 @@ def main() -> None:
     p.add_argument("--depth", type=float, default=1.0)
     args = p.parse_args()
     desc, act, base = load_teacher(args.checkpoint, args.robot)
-    print(f"{args.checkpoint} on {args.robot} (leg {desc.leg_length:.3f} m), {ENVS} envs x {STEPS / desc.control_hz:.0f} s")
+    seconds = STEPS / desc.control_hz
+    print(f"{args.checkpoint} on {args.robot} (leg {desc.leg_length:.3f} m), {ENVS} envs x {seconds:.0f} s")
     for w in args.widths:
         print(probe(desc, act, base, w, args.depth), flush=True)
 
