@@ -11,11 +11,7 @@ height 0 on its border, so neighbouring tiles join without a step. Tile types:
 * ``flat``; ``slope_up`` / ``slope_down``: a pyramid rising / falling towards the platform at 5..25 deg;
 * ``stairs_up`` / ``stairs_down``: pyramid stairs, step height 0.1..0.3 x leg length;
 * ``rough``: uniform noise on a 0.1 m lattice;
-* ``gaps``: a ring-shaped ditch of width 0.1..0.8 x leg around the platform, its depth growing from
-  ``gap_depth_start`` to ``gap_depth`` with the level (evaluation: ``gap_depth`` at every difficulty). Why not deep
-  from level 0: a ditch one or two height-field cells wide is a V-shaped trench a foot wedges in, and a 1 m deep one
-  at Go2's narrowest width (0.04 m) felled 47 % of a robust teacher's crossings where a 0.15 m one felled 19 %, so the
-  gaps curriculum never left level 0 (``benchmarks/results/session12_saturation/``, section 4).
+* ``gaps``: a ring-shaped ditch of width 0.1..0.6 x leg around the platform.
 
 Curriculum (legged_gym's rule): at an env's reset, it moves one level up if it walked farther than half a tile, down
 if it fell or walked less than half of its commanded distance; past the top level it restarts on a random level.
@@ -63,9 +59,8 @@ def make_tile(kind: str, d: float, n: int, cfg: dict, leg_length: float, rng: np
         return h
     if kind == "gaps":
         width = _lerp(cfg["gap_width"], d) * leg_length
-        deep = float(cfg["gap_depth"])  # a config written before gap_depth_start: this depth at every level
         h = np.zeros((n, n))
-        h[(r >= plat) & (r < plat + width)] = -_lerp((float(cfg.get("gap_depth_start", deep)), deep), d)
+        h[(r >= plat) & (r < plat + width)] = -float(cfg["gap_depth"])
         return h
     raise ValueError(f"unknown terrain tile type {kind!r}; types: {', '.join(TILE_TYPES)}")
 
@@ -89,7 +84,6 @@ def fixed_difficulty(cfg: dict, name: str, leg_length: float) -> dict:
     out["step_height"] = [d["step_height_leg"]] * 2
     out["rough_amplitude"] = [d["rough_amplitude"]] * 2
     out["gap_width"] = [d["gap_width_m"] / leg_length] * 2  # the config's gaps are in leg lengths
-    out["gap_depth_start"] = out["gap_depth"]  # evaluation ditches are the deepest at every difficulty
     return out
 
 

@@ -179,15 +179,3 @@ def test_fixed_difficulty_tiles_match_the_stated_sizes():
     ditch_cols = np.flatnonzero(tile[40] < 0)  # one row through the centre: the ditch on each side
     width = (ditch_cols[ditch_cols > 40].size) * gaps["tile_size"] / 80
     assert abs(width - 0.30) <= gaps["tile_size"] / 80 + 1e-9
-    for d in (0.0, 0.7):  # evaluation ditches are the deepest, whatever the level
-        assert make_tile("gaps", d, 80, gaps, leg, np.random.default_rng(0)).min() == -gaps["gap_depth"]
-
-
-def test_gap_depth_grows_with_the_level_and_old_configs_keep_one_depth():
-    cfg, leg, rng = tcfg(kind="gaps"), 0.426, np.random.default_rng(0)
-    start, deep = cfg["gap_depth_start"], cfg["gap_depth"]
-    assert 0.0 < start < deep
-    depths = [-make_tile("gaps", d, 80, cfg, leg, rng).min() for d in (0.0, 0.5, 1.0)]
-    np.testing.assert_allclose(depths, [start, (start + deep) / 2, deep])
-    old = {k: v for k, v in cfg.items() if k != "gap_depth_start"}  # a teacher's config.toml from before the key
-    assert [-make_tile("gaps", d, 80, old, leg, rng).min() for d in (0.0, 1.0)] == [deep, deep]

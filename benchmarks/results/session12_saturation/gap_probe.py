@@ -3,7 +3,7 @@
     python benchmarks/results/session12_saturation/gap_probe.py ROBOT CHECKPOINT [--depth M] WIDTH ...
 
 The evaluation env (no randomisation) with every tile a `gaps` tile of WIDTH x leg (the training config's
-`gap_width` pinned; depth M at every level, default the training's deepest, 1.0 m), 32 envs spawned on the platform
+`gap_width` pinned; `gap_depth` M, default the training's 1.0 m), 32 envs spawned on the platform
 with a random heading, commanded vx 0.5 for 10 s (the ring is ~1 m from the spawn point, so every env meets it): the
 share of envs that fell (terminated before the time-out) and the mean distance walked before the fall or the end.
 """
@@ -24,7 +24,7 @@ ENVS, STEPS = 32, 500
 def probe(desc, act, base: dict, width: float, depth: float) -> str:
     cfg = eval_config("gaps", base, leg_length=desc.leg_length)
     t = cfg["terrain"]
-    t["gap_width"], t["gap_depth"], t["gap_depth_start"] = [width, width], depth, depth  # one depth at every level
+    t["gap_width"], t["gap_depth"] = [width, width], depth
     cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
     env = LocomotionEnv(desc, cfg, num_envs=ENVS, seed=1)
     env.commands.resampling = False
