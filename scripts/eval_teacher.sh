@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # A robust teacher's three evaluations (the teachers issue's targets), 64 episodes each (8 commands x 8 seeded
-# starts: a fall rate near the 10 % target cannot be told from 16), into OUT/eval_{flat,mixed_medium,lat20_menagerie}.json
-# and one summary line (tracking / fall rate).
+# starts: a fall rate near the 10 % target cannot be told from 16), into
+# OUT/eval_{flat,mixed_medium,lat20_menagerie}.json, and one summary line (tracking / fall rate).
 #   usage: bash scripts/eval_teacher.sh ROBOT CHECKPOINT OUT
 #   all committed robust and family teachers (their folder names start with the robot's):
 #     for d in models/teachers/*/; do [ -f "$d/eval_mixed_medium.json" ] && bash scripts/eval_teacher.sh \

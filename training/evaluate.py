@@ -92,6 +92,29 @@ def eval_config(
     return cfg
 
 
+def fixed_command_env(
+    desc: RobotDescription,
+    cfg: dict,
+    cmds: np.ndarray,
+    seed: int = 0,
+    model: str = "builtin",
+    level: int | None = None,
+) -> LocomotionEnv:
+    """One env per row of ``cmds`` (N, 3), each holding its command for the whole episode (``cfg["commands"]`` is
+    overwritten: no resampling, no standing draws). ``level``: every env on that terrain level (re-spawned there),
+    before the commands are set, since a reset draws new ones."""
+    n = len(cmds)
+    cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
+    env = LocomotionEnv(desc, cfg, num_envs=n, seed=seed, model=model)
+    env.commands.resampling = False
+    if level is not None and env.curriculum.grid.field is not None:  # one difficulty for every env
+        env.curriculum.levels[:] = min(level, env.curriculum.grid.num_levels - 1)
+        env._reset_envs(np.arange(n), initial=True)
+        env._observe(np.arange(n), refresh_only=True)
+    env.set_commands(np.arange(n), cmds)
+    return env
+
+
 def evaluate_policy(
     desc: RobotDescription,
     act_fn: ActFn,
@@ -119,14 +142,7 @@ def evaluate_policy(
     cmds = np.repeat(np.asarray(commands, dtype=np.float64), episodes, axis=0)
     cmds = np.clip(cmds, *desc.command_bounds)
     n = len(cmds)
-    cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
-    env = LocomotionEnv(desc, cfg, num_envs=n, seed=seed, model=model)
-    env.commands.resampling = False
-    if env.curriculum.grid.field is not None:  # every env on the same level: one difficulty per evaluation
-        env.curriculum.levels[:] = min(level, env.curriculum.grid.num_levels - 1)
-        env._reset_envs(np.arange(n), initial=True)
-        env._observe(np.arange(n), refresh_only=True)
-    env.set_commands(np.arange(n), cmds)
+    env = fixed_command_env(desc, cfg, cmds, seed=seed, model=model, level=level)
     active = np.ones(n, dtype=bool)
     fell = np.zeros(n, dtype=bool)
     fell_on = np.full(n, "", dtype=object)

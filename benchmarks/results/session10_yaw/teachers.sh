@@ -9,13 +9,15 @@ T4=(--teacher aliengo=models/teachers/aliengo/model_1399.pt --teacher anymal=mod
 A1_SPLIT=(--teacher a1=models/teachers/a1-family/model_3108.pt --damped-teacher "a1=$yaw" --damped-above 1.0)
 mkdir -p $out/no_teachers  # an empty --teachers folder: only the teachers named on the command line
 # Table III beside the shipped table's normalisers (A1 by a1-agile, Go2 by go2-robust), flat or medium mixed, with the
-# held-out variants and Menagerie's Go2:  table3 TERRAIN OUT_PREFIX STUDENT.pt ...  (-> OUT_PREFIX.{md,json,png,log})
+# held-out variants and Menagerie's Go2:  table3 TERRAIN OUT_PREFIX STUDENT.pt ...  (-> OUT_PREFIX.{md,json,png,log});
+# EPISODES per command, default 2 (session 12: 8)
 table3() {
   local terrain=$1 prefix=$2
   shift 2
   unilegs-eval student --students "$@" --teachers runs/s10/no_teachers \
     --teacher a1=models/teachers/a1-agile/model_1216.pt "${T4[@]}" --teacher go2=models/teachers/go2-robust/model_2308.pt \
-    --terrain "$terrain" --difficulty medium --episodes 2 --held-out --model menagerie --out "$prefix" > "$prefix.log" 2>&1
+    --terrain "$terrain" --difficulty medium --episodes "${EPISODES:-2}" --held-out --model menagerie --out "$prefix" \
+    > "$prefix.log" 2>&1
 }
 # One DAgger round (3 epochs, 256 envs) from INIT on DATA, then the Go2 rollouts (session 9's go2_rollouts.sh):
 #   dagger_round KIND DATA INIT SEED STUDENT.pt ONNX ROLLOUT_PREFIX TEACHER_ARGS...   (log: STUDENT.log)

@@ -15,8 +15,7 @@ import argparse
 import numpy as np
 import torch
 
-from unilegs.training.env import LocomotionEnv
-from unilegs.training.evaluate import eval_config, load_teacher
+from unilegs.training.evaluate import eval_config, fixed_command_env, load_teacher
 
 ENVS, STEPS = 32, 500
 
@@ -25,10 +24,7 @@ def probe(desc, act, base: dict, width: float, depth: float) -> str:
     cfg = eval_config("gaps", base, leg_length=desc.leg_length)
     t = cfg["terrain"]
     t["gap_width"], t["gap_depth"] = [width, width], depth
-    cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
-    env = LocomotionEnv(desc, cfg, num_envs=ENVS, seed=1)
-    env.commands.resampling = False
-    env.set_commands(np.arange(ENVS), np.tile([0.5, 0.0, 0.0], (ENVS, 1)))
+    env = fixed_command_env(desc, cfg, np.tile([0.5, 0.0, 0.0], (ENVS, 1)), seed=1)
     obs = env.get_observations()["policy"].numpy()
     fell, dist = np.zeros(ENVS, dtype=bool), np.zeros(ENVS)
     start = env.qpos[:, :2].copy()

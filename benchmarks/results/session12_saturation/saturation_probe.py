@@ -22,8 +22,7 @@ import numpy as np
 import torch
 
 from unilegs.contract import ActionMapping
-from unilegs.training.env import LocomotionEnv
-from unilegs.training.evaluate import eval_config, load_teacher
+from unilegs.training.evaluate import eval_config, fixed_command_env, load_teacher
 
 COMMANDS = ((1.0, 0.0, 0.0), (0.0, 0.3, 0.0), (0.0, 0.0, 0.8))
 ENVS, STEPS, WARMUP = 8, 500, 100
@@ -38,12 +37,9 @@ def kinds(names: list[str]) -> dict[str, np.ndarray]:
 
 def probe(desc, act, cfg_base, dynamics: str, cmd, model: str, range_scale: float = 1.0) -> str:
     cfg = eval_config("flat", cfg_base, dynamics=dynamics)
-    cfg["commands"] = {"resample_s": [1e9, 1e9], "standing_prob": 0.0, "min_speed": 0.0}
-    env = LocomotionEnv(desc, cfg, num_envs=ENVS, seed=3, model=model)
-    env.commands.resampling = False
+    env = fixed_command_env(desc, cfg, np.tile(np.asarray(cmd, float), (ENVS, 1)), seed=3, model=model)
     if range_scale != 1.0:  # a diagnostic only: the same actions mean larger targets (the limiter still applies)
         env.env_mapping = ActionMapping(env.env_mapping.q_center, env.env_mapping.q_range * range_scale)
-    env.set_commands(np.arange(ENVS), np.tile(np.asarray(cmd, float), (ENVS, 1)))
     names = list(desc.joint_names)
     kind = kinds(names)
     keys = ("a_lo", "a_hi", "target_step", "torque_estimate", "joint_range", "tau_sat", "qd")

@@ -11,6 +11,8 @@ from __future__ import annotations
 import json
 import sys
 
+from unilegs.training.evaluate import DEFAULT_COMMANDS
+
 NAMES = {
     "a1": "A1 (a1-agile teacher)",
     "aliengo": "Aliengo",
@@ -20,46 +22,41 @@ NAMES = {
     "go2": "Go2 (test, builtin model)",
     "go2@menagerie": "Go2 (test, Menagerie's `scene_mjx.xml`, `--model menagerie`)",
 }
-T, M = "transformer", "mlp"
+TRAIN = ("a1", "aliengo", "anymal", "hexapod", "octopod")
 
 
-def falls(r: dict, key: str) -> int:
-    return round(r[f"{key}_fall_rate"] * 8 * r["episodes"])  # 8 commands
+def episodes(r: dict) -> int:
+    # a file written before per-command results: the default commands
+    return len(r.get("teacher_per_command") or DEFAULT_COMMANDS) * r["episodes"]
+
+
+def falls(r: dict, who: str) -> int:
+    return round(r[f"{who}_fall_rate"] * episodes(r))
 
 
 def main() -> None:
     flat, mixed = (json.load(open(p)) for p in sys.argv[1:3])
-    global T, M  # the two students, in the file's order (Transformer first)
-    T, M = (k[: -len("_fall_rate")] for k in mixed["a1"] if k.endswith("_fall_rate") and not k.startswith("teacher"))
-    n = 8 * mixed["a1"]["episodes"]
-    print(f"| row | flat | mixed, medium | mixed falls (teacher / T / MLP, of {n}) |")
+    # the two students, in the file's order (Transformer first)
+    t, m = (k[: -len("_fall_rate")] for k in mixed["a1"] if k.endswith("_fall_rate") and not k.startswith("teacher"))
+
+    def pair(d: dict, keys: list[str], how=lambda v: sum(v) / len(v)) -> str:
+        return f"{how([d[k][t] for k in keys]):.3f} / {how([d[k][m] for k in keys]):.3f}"
+
+    def row(name: str, keys: list[str], extra: str = "") -> str:
+        fell = " / ".join(str(sum(falls(mixed[k], w) for k in keys)) for w in ("teacher", t, m))
+        return f"| {name} | {pair(flat, keys)}{extra and extra[0]} | {pair(mixed, keys)}{extra and extra[1]} | {fell}"
+
+    print(f"| row | flat | mixed, medium | mixed falls (teacher / T / MLP, of {episodes(mixed['a1'])}) |")
     print("|---|---|---|---|")
-    for key in ("a1", "aliengo", "anymal", "hexapod", "octopod"):
-        f, m = flat[key], mixed[key]
-        print(
-            f"| {NAMES[key]} | {f[T]:.3f} / {f[M]:.3f} | {m[T]:.3f} / {m[M]:.3f} | "
-            f"{falls(m, 'teacher')} / {falls(m, T)} / {falls(m, M)} |"
-        )
-    train = ("a1", "aliengo", "anymal", "hexapod", "octopod")
-    avg = [sum(d[k][s] for k in train) / 5 for d in (flat, mixed) for s in (T, M)]
-    print(f"| *average, training* | {avg[0]:.3f} / {avg[1]:.3f} | {avg[2]:.3f} / {avg[3]:.3f} | |")
+    for key in TRAIN:
+        print(row(NAMES[key], [key]) + " |")
+    print(f"| *average, training* | {pair(flat, list(TRAIN))} | {pair(mixed, list(TRAIN))} | |")
     held = [k for k in mixed if mixed[k]["kind"] == "held_out"]
-    cells = []
-    for d in (flat, mixed):
-        a = [sum(d[k][s] for k in held) / len(held) for s in (T, M)]
-        lo = [min(d[k][s] for k in held) for s in (T, M)]
-        cells.append(f"{a[0]:.3f} / {a[1]:.3f} (lowest {lo[0]:.3f} / {lo[1]:.3f})")
-    hf = [sum(falls(mixed[k], s) for k in held) for s in ("teacher", T, M)]
-    print(
-        f"| A1 held-out variants ({len(held)}, never trained on), average | {cells[0]} | {cells[1]} | "
-        f"{hf[0]} / {hf[1]} / {hf[2]} of {n * len(held)} |"
-    )
+    lowest = tuple(f" (lowest {pair(d, held, min)})" for d in (flat, mixed))
+    name = f"A1 held-out variants ({len(held)}, never trained on), average"
+    print(row(name, held, lowest) + f" of {sum(episodes(mixed[k]) for k in held)} |")
     for key in ("go2", "go2@menagerie"):
-        f, m = flat[key], mixed[key]
-        print(
-            f"| {NAMES[key]} | {f[T]:.3f} / {f[M]:.3f} | {m[T]:.3f} / {m[M]:.3f} | "
-            f"{falls(m, 'teacher')} / {falls(m, T)} / {falls(m, M)} |"
-        )
+        print(row(NAMES[key], [key]) + " |")
 
 
 if __name__ == "__main__":
