@@ -197,20 +197,13 @@ class Curriculum:
         self.jitter = float(cfg["spawn_jitter"])
         self.up_ratio, self.down_ratio = float(cfg["curriculum_up"]), float(cfg["curriculum_down"])
         self.min_path = float(cfg["curriculum_min_path"])
-        survive = [str(t) for t in cfg.get("curriculum_survive", [])]
-        for t in survive:
-            if t not in TILE_TYPES:
-                raise ValueError(f"terrain.curriculum_survive: unknown tile type {t!r}; types: {', '.join(TILE_TYPES)}")
-        self.survive = np.isin(col_type, survive)  # envs whose level moves by falls alone
 
     def update(
         self, ids: np.ndarray, walked: np.ndarray, commanded: np.ndarray, fell: np.ndarray | None = None
     ) -> None:
         """Move ``ids`` up one level after an episode that walked at least ``curriculum_up`` x its commanded path
         without falling, down after a fall or after walking less than ``curriculum_down`` x it; episodes commanded
-        less than ``curriculum_min_path`` (standing) move only down, by a fall. On a ``curriculum_survive`` tile type
-        an episode without a fall moves up whatever it walked: a blind policy cannot see a ditch, so stopping at its
-        edge is the success to learn, and the walked-distance rule kept gap tiles at level 0 (session 12).
+        less than ``curriculum_min_path`` (standing) move only down, by a fall.
 
         ``walked``: the episode's progress along its commands (velocity along each command, integrated);
         ``commanded``: the commanded path length. Why not legged_gym's distance from the spawn point: commands change
@@ -220,9 +213,8 @@ class Curriculum:
             return
         fell = np.zeros(len(ids), dtype=bool) if fell is None else np.asarray(fell, dtype=bool)
         asked = commanded >= self.min_path
-        survive = self.survive[ids]
-        up = asked & ((walked >= self.up_ratio * commanded) | survive) & ~fell
-        down = (fell | (asked & (walked < self.down_ratio * commanded) & ~survive)) & ~up
+        up = asked & (walked >= self.up_ratio * commanded) & ~fell
+        down = (fell | (asked & (walked < self.down_ratio * commanded))) & ~up
         lv = self.levels[ids] + up.astype(int) - down.astype(int)
         top = lv >= self.grid.num_levels
         lv[top] = self.rng.integers(0, self.grid.num_levels, size=int(top.sum()))

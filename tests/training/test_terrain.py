@@ -114,28 +114,6 @@ def test_curriculum_moves_down_after_a_fall_even_when_far():
     assert list(cur.levels) == [2, 0, 0]
 
 
-def test_curriculum_survive_moves_up_without_a_fall_however_little_walked():
-    grid = build_terrain(tcfg(kind="gaps"), 0.4, np.random.default_rng(0))  # every column a gap tile
-    survive = tcfg(kind="gaps", max_init_level=0, curriculum_survive=["gaps"])
-    cur = Curriculum(grid, survive, 4, np.random.default_rng(0))
-    cur.levels[:] = [1, 1, 1, 1]
-    # stopped at the ditch (up), fell (down), stood on a standing command (stays), walked well (up)
-    cur.update(
-        np.arange(4),
-        walked=np.array([0.5, 4.0, 0.0, 4.0]),
-        commanded=np.array([5.0, 5.0, 1.0, 5.0]),
-        fell=np.array([False, True, False, False]),
-    )
-    assert list(cur.levels) == [2, 0, 1, 2]
-    # the same episodes on the other tile types keep the walked-distance rule: stopping short moves down
-    other = Curriculum(grid, tcfg(kind="gaps", max_init_level=0), 1, np.random.default_rng(0))
-    other.levels[:] = [1]
-    other.update(np.arange(1), walked=np.array([0.5]), commanded=np.array([5.0]))
-    assert list(other.levels) == [0]
-    with pytest.raises(ValueError, match="curriculum_survive: unknown tile type 'ditch'"):
-        Curriculum(grid, tcfg(curriculum_survive=["ditch"]), 4, np.random.default_rng(0))
-
-
 def test_env_curriculum_levels_go_up_and_down():
     """Through the env: a reset after walking its commands moves an env up, a fall moves it down (level logged)."""
     import torch
