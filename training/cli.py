@@ -179,9 +179,10 @@ def _eval_parser() -> argparse.ArgumentParser:
     t = sub.add_parser("teacher", help="evaluate a teacher checkpoint (deterministic: the action mean)")
     t.add_argument("--robot", required=True, choices=available_robots())
     t.add_argument("--checkpoint", required=True)
-    from unilegs.training.distill_cli import add_terrain_args, eval_parser
+    from unilegs.training.distill_cli import add_reward_arg, add_terrain_args, eval_parser
 
     add_terrain_args(t)
+    add_reward_arg(t)
     t.add_argument("--latency-ms", type=float, default=0.0, help="action latency of every episode (0-100 ms)")
     t.add_argument(
         "--dynamics",
@@ -243,6 +244,7 @@ def eval_main(argv: list[str] | None = None) -> int:
                 latency_ms=args.latency_ms,
                 dynamics=args.dynamics,
                 model=args.model,
+                reward=args.reward,
             )
             for _, d in targets
         ]
@@ -253,6 +255,8 @@ def eval_main(argv: list[str] | None = None) -> int:
     where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
     if args.model != "builtin":
         where += f", model {args.model}"
+    if args.reward != "training":
+        where += f", {args.reward} reward"
     if args.held_out:
         where += f", {len(runs)} held-out variants"
         for name, r in zip(res["variant_names"], runs, strict=True):
@@ -269,6 +273,7 @@ def eval_main(argv: list[str] | None = None) -> int:
         latency_ms=args.latency_ms,
         dynamics=args.dynamics,
         model=args.model,
+        reward=args.reward,
     )
     print(format_result(f"{desc.name} teacher {args.checkpoint} on {where}{extra}", res))
     if args.json:

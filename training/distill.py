@@ -622,28 +622,54 @@ def normalized_rewards(
     seed: int = 0,
     terrain: str = "flat",
     difficulty: str = "medium",
+    reward: str = "training",
 ) -> dict:
     """{row key: {"teacher_return": .., "<student>": normalized, "<student>_return": .., ...}}: every student and the
     row's teacher (``teachers[row.robot]``, an act_fn) on the row's description and model, with the same seeds,
-    commands, initial states, terrain and ``difficulty`` (``evaluate.evaluate_policy``)."""
+    commands, initial states, terrain, ``difficulty`` and ``reward`` (``evaluate.evaluate_policy``)."""
     from unilegs.training.evaluate import evaluate_policy
 
-    conditions = {"terrain": terrain, "difficulty": difficulty, "episodes": episodes, "seed": seed}
+    conditions = {"terrain": terrain, "difficulty": difficulty, "episodes": episodes, "seed": seed, "reward": reward}
     table: dict[str, dict] = {}
     for row in rows:
         t = evaluate_policy(row.desc, teachers[row.robot], model=row.model, **conditions)
         out = {"robot": row.robot, "kind": row.kind, "model": row.model, "variant": row.variant, **conditions}
         out |= {"teacher_return": t["return"], "teacher_fall_rate": t["fall_rate"]}
         out["teacher_per_command"] = per_command(t)
+        out["teacher_episode_returns"] = t["episode_returns"]
         for name, model in students.items():
             act = student_act_fn(model, row.desc)  # the row's own descriptor: a variant's for a variant
             s = evaluate_policy(row.desc, act, model=row.model, **conditions)
             out[name] = s["return"] / t["return"] if t["return"] > 0 else float("nan")
+            out[f"{name}_se"] = ratio_se(s["episode_returns"], t["episode_returns"], episodes)
             out[f"{name}_return"] = s["return"]
+            out[f"{name}_episode_returns"] = s["episode_returns"]
             out[f"{name}_fall_rate"] = s["fall_rate"]
             out[f"{name}_per_command"] = per_command(s)
         table[row.key] = out
     return table
+
+
+def ratio_se(student: list[float], teacher: list[float], episodes: int) -> float:
+    """Standard error of a row's normalized reward mean(student) / mean(teacher) over its paired episodes (the
+    same seed, command, start and terrain for both), stratified by command (``episodes`` a command, in command
+    order): the delta method on d = s - ratio x t. NaN below 2 episodes a command or for a non-positive teacher."""
+    s, t = (np.asarray(x, dtype=np.float64).reshape(-1, episodes) for x in (student, teacher))
+    if episodes < 2 or t.mean() <= 0:
+        return float("nan")
+    d = s - s.mean() / t.mean() * t
+    return float(np.sqrt(d.var(axis=1, ddof=1).sum() / episodes) / s.shape[0] / t.mean())
+
+
+def difference_se(row: dict, a: str, b: str) -> float:
+    """Standard error of student ``a``'s normalized reward minus ``b``'s on a row (paired episodes, stratified by
+    command as ``ratio_se``); NaN for a table written without episode returns."""
+    sa, sb, t = (row.get(f"{k}_episode_returns") for k in (a, b, "teacher"))
+    episodes = int(row.get("episodes", 0))
+    if sa is None or sb is None or t is None or episodes < 2 or np.mean(t) <= 0:
+        return float("nan")
+    d = (np.asarray(sa) - np.asarray(sb)).reshape(-1, episodes)
+    return float(np.sqrt(d.var(axis=1, ddof=1).sum() / episodes) / d.shape[0] / np.mean(t))
 
 
 def per_command(result: dict) -> list[dict]:
@@ -670,19 +696,43 @@ def row_label(key: str, row: dict) -> str:
 
 def format_table(table: dict, students: list[str]) -> str:
     """The paper's Table III as Markdown: training robots and their average, held-out variants and theirs, then the
-    zero-shot test robot and the robots on model files."""
-    head = "| Morphology | Teacher | " + " | ".join(f"STU ({s})" for s in students) + " |"
-    lines = [head, "|---" * (2 + len(students)) + "|"]
+    zero-shot test robot and the robots on model files. Rows that carry episode returns show each value's standard
+    error (``ratio_se``) and, for two or more students, a column of the first minus the second with the standard
+    error of that paired difference, starred where it is more than twice its error."""
+    cols = [f"STU ({s})" for s in students]
+    pair = students[:2] if len(students) >= 2 else None
+    if pair:
+        cols.append(f"{pair[0]} - {pair[1]}")
+    lines = ["| Morphology | Teacher | " + " | ".join(cols) + " |", "|---" * (2 + len(cols)) + "|"]
 
-    def line(label: str, values) -> str:
-        return f"| {label} | 1.0000 | " + " | ".join(f"{v:.4f}" for v in values) + " |"
+    def cell(value: float, se: float, star: bool = False) -> str:
+        text = f"{value:.4f}" if math.isnan(se) else f"{value:.4f} ± {se:.4f}"
+        return text + (" *" if star and not math.isnan(se) and abs(value) > 2 * se else "")
+
+    def values(keys: list[str]) -> list[tuple[float, float]]:
+        """(value, se) per column: one row, or the mean of rows (rows independent: se = sqrt(sum se^2) / k)."""
+        out = []
+        for s in students:
+            v = [table[k][s] for k in keys]
+            e = [table[k].get(f"{s}_se", float("nan")) for k in keys]
+            out.append((float(np.mean(v)), float(np.sqrt(np.sum(np.square(e)))) / len(keys)))
+        if pair:
+            v = [table[k][pair[0]] - table[k][pair[1]] for k in keys]
+            e = [difference_se(table[k], *pair) for k in keys]
+            out.append((float(np.mean(v)), float(np.sqrt(np.sum(np.square(e)))) / len(keys)))
+        return out
+
+    def line(label: str, keys: list[str]) -> str:
+        vals = values(keys)
+        cells = [cell(v, e) for v, e in vals[: len(students)]] + [cell(v, e, True) for v, e in vals[len(students) :]]
+        return f"| {label} | 1.0000 | " + " | ".join(cells) + " |"
 
     section = {k: [key for key in table if row_kind(key, table[key]) == k] for k in ROW_KINDS}
     for kind, average in (("train", "*Average (training)*"), ("held_out", "*Average (held-out variants)*")):
         for key in section[kind]:
-            lines.append(line(row_label(key, table[key]), [table[key][s] for s in students]))
+            lines.append(line(row_label(key, table[key]), [key]))
         if section[kind]:
-            lines.append(line(average, [np.mean([table[key][s] for key in section[kind]]) for s in students]))
+            lines.append(line(average, section[kind]))
     for key in section["test"] + section["model"]:
-        lines.append(line(row_label(key, table[key]), [table[key][s] for s in students]))
+        lines.append(line(row_label(key, table[key]), [key]))
     return "\n".join(lines)

@@ -374,14 +374,32 @@ def add_terrain_args(p) -> None:
     )
 
 
+def add_reward_arg(p) -> None:
+    """``--reward``: which return an evaluation scores (``evaluate.REWARDS``)."""
+    p.add_argument(
+        "--reward",
+        choices=("training", "paper"),
+        default="training",
+        help="the return scored: training (the teachers' own reward: Table II plus the CPU-scale shaping extras "
+        "feet_air_time, swing_height, stand_still) or paper (Table II's terms alone); default training",
+    )
+
+
 def eval_parser(sub) -> None:
 
     e = sub.add_parser("student", help="normalized reward of students vs teachers (the paper's Table III)")
     e.add_argument("--students", nargs="+", required=True, help="student checkpoints (.pt)")
     _teacher_args(e)
-    e.add_argument("--episodes", type=int, default=2, help="episodes per command (default 2)")
+    e.add_argument(
+        "--episodes",
+        type=int,
+        default=8,
+        help="episodes per command (default 8: 64 a row; at 16 a row a mixed-terrain row moves by more than the "
+        "targets' margins from seed to seed); the table gives each value's standard error",
+    )
     e.add_argument("--seed", type=int, default=0)
     add_terrain_args(e)
+    add_reward_arg(e)
     e.add_argument(
         "--model",
         action="append",
@@ -421,15 +439,20 @@ def eval_student_main(args) -> int:
             args.seed,
             args.terrain,
             args.difficulty,
+            args.reward,
         )
     except (OSError, ValueError) as e:  # CheckpointError, DescriptionError and ConfigError too
         print(f"unilegs-eval: {e}", file=sys.stderr)
         return 2
     where = args.terrain if args.terrain == "flat" else f"{args.terrain} ({args.difficulty})"
+    if args.reward != "training":
+        where += f", {args.reward} reward"
     md = format_table(table, list(students))
     caption = (
         f"Table III on {where}: {args.episodes} episode(s) per command, seed {args.seed}; each row's student return "
-        "/ the return of that row's robot teacher on the same robot (variant) and model"
+        "/ the return of that row's robot teacher on the same robot (variant) and model; ± one standard error over the "
+        "row's episodes (paired with the teacher's, stratified by command); the last column is the first student "
+        "minus the second on the same episodes, * where it exceeds twice its standard error"
     )
     print(md)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -5,7 +5,9 @@ observation in, actions in [-1, 1] out, so teachers and (later) distilled studen
 env runs with every randomisation, noise and push off, commands held fixed, one 20 s episode per env (envs =
 commands x episodes), and the metrics are means over envs of per-episode values:
 
-* ``return``: the training reward summed over the episode (until a fall or the 20 s);
+* ``return``: the reward summed over the episode (until a fall or the 20 s): the training reward (``reward``
+  "training", the cpu preset's [rewards.scales]) or the paper's Table II terms alone ("paper": the CPU-scale shaping
+  extras feet_air_time, swing_height and stand_still weigh 0);
 * ``lin_vel_error`` |v_xy^cmd - v_xy| (m/s) and ``yaw_rate_error`` |w_z^cmd - w_z| (rad/s), per step;
 * ``tracking``: the lin-vel tracking reward exp(-4 err^2) as a fraction of its maximum (1 = perfect);
 * ``fall_rate``: the fraction of episodes that ended by a fall before 20 s.
@@ -27,6 +29,7 @@ from tqdm import tqdm
 from unilegs.robot import RobotDescription, load_robot
 from unilegs.training.env import LocomotionEnv
 from unilegs.training.presets import deep_merge, load_config, read_config
+from unilegs.training.rewards import PAPER_TERMS
 from unilegs.training.terrain import fixed_difficulty
 
 ActFn = Callable[[np.ndarray], np.ndarray]
@@ -49,6 +52,7 @@ DYNAMICS = {
     "nominal": {},
     "menagerie-like": {"joint_damping": 2.0, "armature": 0.01, "joint_friction": 0.2},  # Menagerie's Go2 / A1
 }
+REWARDS = ("training", "paper")  # ``--reward``: the return scored (module docstring)
 
 
 def eval_config(
@@ -59,6 +63,7 @@ def eval_config(
     latency_ms: float = 0.0,
     dynamics: str = "nominal",
     leg_length: float = 0.4,
+    reward: str = "training",
 ) -> dict:
     """A reproducible evaluation config: no physics randomisation, noise or pushes; fixed commands; every terrain
     tile at one fixed ``difficulty`` (``unilegs.training.terrain.DIFFICULTY``). Episodes differ only in their initial
@@ -66,9 +71,12 @@ def eval_config(
     with the same seed start from the same states. (With no spread at all, the repeats of a command were identical
     copies and ``episodes`` added nothing.)
 
-    ``latency_ms``: every env's action latency (whole physics steps); ``dynamics``: a ``DYNAMICS`` entry."""
+    ``latency_ms``: every env's action latency (whole physics steps); ``dynamics``: a ``DYNAMICS`` entry;
+    ``reward``: a ``REWARDS`` entry."""
     if dynamics not in DYNAMICS:
         raise ValueError(f"unknown dynamics {dynamics!r}; choose one of {', '.join(DYNAMICS)}")
+    if reward not in REWARDS:
+        raise ValueError(f"unknown reward {reward!r}; choose one of {', '.join(REWARDS)}")
     if not (math.isfinite(latency_ms) and 0.0 <= latency_ms <= 100.0):
         raise ValueError(f"latency_ms must be in [0, 100], got {latency_ms}")
     cfg = deep_merge(base or load_config("cpu"), {})
@@ -89,6 +97,9 @@ def eval_config(
     t["kind"], t["curriculum"], t["spawn_jitter"] = terrain, False, 0.0
     t["max_init_level"] = level
     cfg["env"]["episode_length_s"] = 20.0
+    if reward == "paper":
+        scales = cfg["rewards"]["scales"]
+        cfg["rewards"]["scales"] = {k: (v if k in PAPER_TERMS else 0.0) for k, v in scales.items()}
     return cfg
 
 
@@ -128,6 +139,7 @@ def evaluate_policy(
     latency_ms: float = 0.0,
     dynamics: str = "nominal",
     model: str = "builtin",
+    reward: str = "training",
 ) -> dict:
     """Score ``act_fn`` on ``desc``; returns the metric means and a per-command breakdown.
 
@@ -135,10 +147,10 @@ def evaluate_policy(
     ``seed``).
     ``terrain`` / ``difficulty`` / ``latency_ms`` / ``dynamics``: see ``eval_config``. ``model``: ``"builtin"``,
     ``"menagerie"`` or an MJCF path (``unilegs.mjcf.load_model``: its own floor, or ``terrain`` in its place; its
-    own joint dynamics unless ``dynamics`` sets them).
+    own joint dynamics unless ``dynamics`` sets them). ``reward``: which return (module docstring).
     """
     commands = DEFAULT_COMMANDS if commands is None else commands
-    cfg = eval_config(terrain, cfg, level, difficulty, latency_ms, dynamics, desc.leg_length)
+    cfg = eval_config(terrain, cfg, level, difficulty, latency_ms, dynamics, desc.leg_length, reward)
     cmds = np.repeat(np.asarray(commands, dtype=np.float64), episodes, axis=0)
     cmds = np.clip(cmds, *desc.command_bounds)
     n = len(cmds)
@@ -184,6 +196,7 @@ def evaluate_policy(
     result: dict[str, Any] = {k: float(v.mean()) for k, v in per_env.items() if k != "fall"}
     result["fall_rate"] = float(fell.mean())
     result["episodes"] = n
+    result["episode_returns"] = ret.tolist()  # in command order, ``episodes`` a command (Table III's errors)
     result["falls_by_terrain"] = {t: int(np.sum(fell_on == t)) for t in sorted(set(fell_on[fell]))}
     result["per_command"] = [
         {

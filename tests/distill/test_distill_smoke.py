@@ -251,7 +251,9 @@ def test_table_and_bar_plot(tmp_path):
         )
     }
     md = format_table(table, ["transformer", "mlp"])
-    assert "| *Average (training)* | 1.0000 | 0.9400 | 0.8900 |" in md and md.strip().endswith("| 0.7200 | 0.6700 |")
+    # a table without episode returns (written before them): values only, and the difference column
+    assert "| *Average (training)* | 1.0000 | 0.9400 | 0.8900 | 0.0500 |" in md
+    assert md.strip().endswith("| 0.7200 | 0.6700 | 0.0500 |")
     bar_plot(table, ["transformer", "mlp"], tmp_path / "t.png")
     assert (tmp_path / "t.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -6,9 +6,11 @@ written. Evaluations are cut to one command and 0.3 s episodes here (the table's
 from __future__ import annotations
 
 import json
+import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import unilegs.training.distill as distill_module
@@ -91,6 +93,17 @@ def test_mixed_terrain_at_a_difficulty(tmp_path, student, calls, capsys):
     assert out.with_suffix(".png").is_file()
 
 
+def test_paper_reward_scores_teacher_and_student_alike(tmp_path, student, calls, capsys):
+    out = tmp_path / "t3"
+    assert eval_main(argv(tmp_path, student, out, "--teacher", f"a1={A1}", "--reward", "paper")) == 0
+    assert len(calls) == 2 and all(k["reward"] == "paper" for _, k in calls)  # the teacher's and the student's
+    assert json.loads(out.with_suffix(".json").read_text())["a1"]["reward"] == "paper"
+    assert out.with_suffix(".md").read_text().startswith("Table III on flat, paper reward:")
+    with pytest.raises(SystemExit) as bad:  # argparse's one line and exit code 2, before anything runs
+        eval_main(argv(tmp_path, student, tmp_path / "t4", "--teacher", f"a1={A1}", "--reward", "style"))
+    assert bad.value.code == 2 and "--reward" in capsys.readouterr().err and not (tmp_path / "t4.md").exists()
+
+
 def test_held_out_rows_are_normalised_by_the_teacher_on_the_same_variant(
     tmp_path, student, family_teacher, calls, monkeypatch, capsys
 ):
@@ -128,7 +141,7 @@ def test_menagerie_go2_row_is_normalised_by_the_go2_teacher_on_that_model(tmp_pa
     table = json.loads(out.with_suffix(".json").read_text())
     assert list(table) == ["go2", "go2@menagerie"] and table["go2@menagerie"]["model"] == "menagerie"
     assert [k["model"] for _, k in calls] == ["builtin", "builtin", "menagerie", "menagerie"]  # teacher, student
-    assert f"| Go2 (test), Menagerie model | 1.0000 | {table['go2@menagerie']['mlp']:.4f} |" in capsys.readouterr().out
+    assert f"| Go2 (test), Menagerie model | 1.0000 | {table['go2@menagerie']['mlp']:.4f} ± " in capsys.readouterr().out
 
 
 BAD = [
@@ -189,3 +202,52 @@ def test_held_out_needs_a_family_with_held_out_variants(tmp_path, student, calls
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and says in err and str(teacher.parent / "config.toml") in err, err
     assert not calls and not out.parent.exists()
+
+
+def _paired_episodes(rng, commands=4, episodes=16):
+    """A teacher's and two students' returns on the same episodes: a per-command level, a per-episode start effect
+    shared by all three (the paired part) and each policy's own noise."""
+    level = np.repeat(10.0 + 3.0 * np.arange(commands), episodes)
+    start = rng.normal(0.0, 2.0, level.size)
+    t = level + start + rng.normal(0.0, 0.5, level.size)
+    a = 0.9 * (level + start) + rng.normal(0.0, 1.0, level.size)
+    b = 0.85 * (level + start) + rng.normal(0.0, 1.0, level.size)
+    return t, a, b
+
+
+def test_standard_errors_match_the_spread_of_repeated_tables():
+    """ratio_se and difference_se against the spread of the same estimate over many independent tables."""
+    from unilegs.training.distill import difference_se, ratio_se
+
+    rng = np.random.default_rng(0)
+    ratios, diffs, ses, dses = [], [], [], []
+    for _ in range(3000):
+        t, a, b = _paired_episodes(rng)
+        ratios.append(a.mean() / t.mean())
+        diffs.append((a.mean() - b.mean()) / t.mean())
+        ses.append(ratio_se(a.tolist(), t.tolist(), 16))
+        row = {"episodes": 16, "teacher_episode_returns": t, "a_episode_returns": a, "b_episode_returns": b}
+        dses.append(difference_se(row, "a", "b"))
+    assert np.mean(ses) == pytest.approx(np.std(ratios), rel=0.08)
+    assert np.mean(dses) == pytest.approx(np.std(diffs), rel=0.08)
+    assert math.isnan(ratio_se([1.0, 2.0], [1.0, 2.0], 1))  # one episode a command: no within-command spread
+    assert math.isnan(difference_se({"episodes": 2, "a": 1.0}, "a", "b"))  # a table without episode returns
+
+
+def test_table_shows_standard_errors_and_stars_a_clear_difference():
+    from unilegs.training.distill import format_table, ratio_se
+
+    rng = np.random.default_rng(1)
+    table = {}
+    for robot, gap in (("a1", 0.0), ("aliengo", 0.2)):
+        t, a, _ = _paired_episodes(rng, 2, 8)
+        b = a - gap * t.mean() + rng.normal(0.0, 0.01, a.size)  # aliengo: b clearly below a
+        row = {"episodes": 8, "teacher_episode_returns": t.tolist()}
+        for name, s in (("transformer", a), ("mlp", b)):
+            row |= {name: s.mean() / t.mean(), f"{name}_se": ratio_se(s.tolist(), t.tolist(), 8)}
+            row[f"{name}_episode_returns"] = s.tolist()
+        table[robot] = row
+    lines = {ln.split("|")[1].strip(): ln for ln in format_table(table, ["transformer", "mlp"]).splitlines()}
+    assert "±" in lines["A1"] and not lines["A1"].rstrip(" |").endswith("*")
+    assert lines["Aliengo"].rstrip(" |").endswith("*")
+    assert "| transformer - mlp |" in format_table(table, ["transformer", "mlp"]).splitlines()[0]
