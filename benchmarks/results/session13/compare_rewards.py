@@ -1,6 +1,6 @@
 """Session 13: Table III under the training reward beside the paper's (Table II alone), from the four JSON tables.
 
-    python benchmarks/results/session13/compare_rewards.py
+python benchmarks/results/session13/compare_rewards.py
 """
 
 import json
