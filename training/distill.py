@@ -636,40 +636,45 @@ def normalized_rewards(
         out = {"robot": row.robot, "kind": row.kind, "model": row.model, "variant": row.variant, **conditions}
         out |= {"teacher_return": t["return"], "teacher_fall_rate": t["fall_rate"]}
         out["teacher_per_command"] = per_command(t)
-        out["teacher_episode_returns"] = t["episode_returns"]
+        out["teacher_episode_returns"] = _rounded(t["episode_returns"])
         for name, model in students.items():
             act = student_act_fn(model, row.desc)  # the row's own descriptor: a variant's for a variant
             s = evaluate_policy(row.desc, act, model=row.model, **conditions)
             out[name] = s["return"] / t["return"] if t["return"] > 0 else float("nan")
             out[f"{name}_se"] = ratio_se(s["episode_returns"], t["episode_returns"], episodes)
             out[f"{name}_return"] = s["return"]
-            out[f"{name}_episode_returns"] = s["episode_returns"]
+            out[f"{name}_episode_returns"] = _rounded(s["episode_returns"])
             out[f"{name}_fall_rate"] = s["fall_rate"]
             out[f"{name}_per_command"] = per_command(s)
         table[row.key] = out
     return table
 
 
-def ratio_se(student: list[float], teacher: list[float], episodes: int) -> float:
-    """Standard error of a row's normalized reward mean(student) / mean(teacher) over its paired episodes (the
-    same seed, command, start and terrain for both), stratified by command (``episodes`` a command, in command
-    order): the delta method on d = s - ratio x t. NaN below 2 episodes a command or for a non-positive teacher."""
-    s, t = (np.asarray(x, dtype=np.float64).reshape(-1, episodes) for x in (student, teacher))
-    if episodes < 2 or t.mean() <= 0:
+def _rounded(returns: list[float]) -> list[float]:
+    """Episode returns for a table's JSON: 4 decimals are far below any standard error and halve the file."""
+    return [round(float(r), 4) for r in returns]
+
+
+def ratio_se(num: list[float] | np.ndarray, den: list[float] | np.ndarray, episodes: int) -> float:
+    """Standard error of mean(num) / mean(den) over a row's paired episodes (the same seed, command, start and
+    terrain for both), stratified by command (``episodes`` a command, in command order): the delta method on
+    d = num - ratio x den. A normalized reward is a student's returns over the teacher's; the difference of two
+    students is their return differences over the teacher's. NaN below 2 episodes a command or for a non-positive
+    ``den``."""
+    if episodes < 2 or np.mean(den) <= 0:
         return float("nan")
-    d = s - s.mean() / t.mean() * t
-    return float(np.sqrt(d.var(axis=1, ddof=1).sum() / episodes) / s.shape[0] / t.mean())
+    n, t = (np.asarray(x, dtype=np.float64).reshape(-1, episodes) for x in (num, den))
+    d = n - n.mean() / t.mean() * t
+    return float(np.sqrt(d.var(axis=1, ddof=1).sum() / episodes) / n.shape[0] / t.mean())
 
 
 def difference_se(row: dict, a: str, b: str) -> float:
-    """Standard error of student ``a``'s normalized reward minus ``b``'s on a row (paired episodes, stratified by
-    command as ``ratio_se``); NaN for a table written without episode returns."""
+    """Standard error of student ``a``'s normalized reward minus ``b``'s on a row (``ratio_se`` of their paired
+    return differences over the teacher's returns); NaN for a table written without episode returns."""
     sa, sb, t = (row.get(f"{k}_episode_returns") for k in (a, b, "teacher"))
-    episodes = int(row.get("episodes", 0))
-    if sa is None or sb is None or t is None or episodes < 2 or np.mean(t) <= 0:
+    if sa is None or sb is None or t is None:
         return float("nan")
-    d = (np.asarray(sa) - np.asarray(sb)).reshape(-1, episodes)
-    return float(np.sqrt(d.var(axis=1, ddof=1).sum() / episodes) / d.shape[0] / np.mean(t))
+    return ratio_se(np.subtract(sa, sb), t, int(row.get("episodes", 0)))
 
 
 def per_command(result: dict) -> list[dict]:
@@ -709,22 +714,18 @@ def format_table(table: dict, students: list[str]) -> str:
         text = f"{value:.4f}" if math.isnan(se) else f"{value:.4f} ± {se:.4f}"
         return text + (" *" if star and not math.isnan(se) and abs(value) > 2 * se else "")
 
-    def values(keys: list[str]) -> list[tuple[float, float]]:
-        """(value, se) per column: one row, or the mean of rows (rows independent: se = sqrt(sum se^2) / k)."""
-        out = []
-        for s in students:
-            v = [table[k][s] for k in keys]
-            e = [table[k].get(f"{s}_se", float("nan")) for k in keys]
-            out.append((float(np.mean(v)), float(np.sqrt(np.sum(np.square(e)))) / len(keys)))
-        if pair:
-            v = [table[k][pair[0]] - table[k][pair[1]] for k in keys]
-            e = [difference_se(table[k], *pair) for k in keys]
-            out.append((float(np.mean(v)), float(np.sqrt(np.sum(np.square(e)))) / len(keys)))
-        return out
+    def mean_cell(values: list[float], errors: list[float], star: bool = False) -> str:
+        """One row's cell, or the mean of rows with sqrt(sum se^2) / k (the rows taken as independent)."""
+        return cell(float(np.mean(values)), float(np.sqrt(np.sum(np.square(errors)))) / len(values), star)
 
     def line(label: str, keys: list[str]) -> str:
-        vals = values(keys)
-        cells = [cell(v, e) for v, e in vals[: len(students)]] + [cell(v, e, True) for v, e in vals[len(students) :]]
+        cells = [
+            mean_cell([table[k][s] for k in keys], [table[k].get(f"{s}_se", float("nan")) for k in keys])
+            for s in students
+        ]
+        if pair:
+            diffs = [table[k][pair[0]] - table[k][pair[1]] for k in keys]
+            cells.append(mean_cell(diffs, [difference_se(table[k], *pair) for k in keys], star=True))
         return f"| {label} | 1.0000 | " + " | ".join(cells) + " |"
 
     section = {k: [key for key in table if row_kind(key, table[key]) == k] for k in ROW_KINDS}

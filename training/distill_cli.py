@@ -8,8 +8,8 @@
     unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-rounds 2   # rounds: preset's
     unilegs-train student --kind mlp --init runs/distill/mlp.pt --dagger --dagger-epochs 10  # retraining per round
     unilegs-eval student --students runs/distill/transformer.pt runs/distill/mlp.pt [--teachers models/teachers]
-                         [--episodes 2] [--seed S] [--out runs/distill/table3]
-                         [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard]
+                         [--episodes 8] [--seed S] [--out runs/distill/table3]
+                         [--terrain flat|mixed|TILE] [--difficulty easy|medium|hard] [--reward training|paper]
                          [--held-out [ROBOT ...]] [--model [ROBOT=]menagerie|MODEL.xml ...]
 
 Teachers are found as the newest ``model_*.pt`` in ``<teachers>/<robot>`` or ``<teachers>/<robot>-cpu`` (default
@@ -376,12 +376,14 @@ def add_terrain_args(p) -> None:
 
 def add_reward_arg(p) -> None:
     """``--reward``: which return an evaluation scores (``evaluate.REWARDS``)."""
+    from unilegs.training.evaluate import REWARDS
+
     p.add_argument(
         "--reward",
-        choices=("training", "paper"),
+        choices=REWARDS,
         default="training",
-        help="the return scored: training (the teachers' own reward: Table II plus the CPU-scale shaping extras "
-        "feet_air_time, swing_height, stand_still) or paper (Table II's terms alone); default training",
+        help="the return scored: training (the cpu preset's training reward: Table II plus the CPU-scale shaping "
+        "extras feet_air_time, swing_height, stand_still) or paper (Table II's terms alone); default training",
     )
 
 
@@ -450,10 +452,16 @@ def eval_student_main(args) -> int:
     md = format_table(table, list(students))
     caption = (
         f"Table III on {where}: {args.episodes} episode(s) per command, seed {args.seed}; each row's student return "
-        "/ the return of that row's robot teacher on the same robot (variant) and model; ± one standard error over the "
-        "row's episodes (paired with the teacher's, stratified by command); the last column is the first student "
-        "minus the second on the same episodes, * where it exceeds twice its standard error"
+        "/ the return of that row's robot teacher on the same robot (variant) and model"
     )
+    if args.episodes >= 2:
+        caption += (
+            "; ± one standard error over the row's episodes (paired with the teacher's, stratified by command; an "
+            "average's takes its rows as independent)"
+        )
+    if len(students) >= 2:
+        caption += "; the last column is the first student minus the second on the same episodes"
+        caption += ", * where it exceeds twice its standard error" if args.episodes >= 2 else ""
     print(md)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".md").write_text(f"{caption}\n\n{md}\n")

@@ -206,12 +206,15 @@ def test_held_out_needs_a_family_with_held_out_variants(tmp_path, student, calls
 
 def _paired_episodes(rng, commands=4, episodes=16):
     """A teacher's and two students' returns on the same episodes: a per-command level, a per-episode start effect
-    shared by all three (the paired part) and each policy's own noise."""
+    shared by all three (the paired part), each policy's own noise. Student a's ratio to the teacher differs by
+    command (so an unstratified error is too big); b is a uniformly 30 % worse copy of a (so the teacher's noise in
+    the denominator matters for the difference)."""
     level = np.repeat(10.0 + 3.0 * np.arange(commands), episodes)
+    ratio = np.repeat(np.linspace(0.6, 1.2, commands), episodes)
     start = rng.normal(0.0, 2.0, level.size)
     t = level + start + rng.normal(0.0, 0.5, level.size)
-    a = 0.9 * (level + start) + rng.normal(0.0, 1.0, level.size)
-    b = 0.85 * (level + start) + rng.normal(0.0, 1.0, level.size)
+    a = ratio * (level + start) + rng.normal(0.0, 1.0, level.size)
+    b = 0.7 * a + rng.normal(0.0, 0.3, level.size)
     return t, a, b
 
 
@@ -234,20 +237,32 @@ def test_standard_errors_match_the_spread_of_repeated_tables():
     assert math.isnan(difference_se({"episodes": 2, "a": 1.0}, "a", "b"))  # a table without episode returns
 
 
+def _row(rng, gap: float) -> dict:
+    """A table row of two students on 2 commands x 8 episodes; mlp is ``gap`` of the teacher's return below."""
+    from unilegs.training.distill import ratio_se
+
+    t, a, _ = _paired_episodes(rng, 2, 8)
+    b = a - gap * t.mean() + rng.normal(0.0, 0.01, a.size)
+    row = {"episodes": 8, "teacher_episode_returns": t.tolist()}
+    for name, s in (("transformer", a), ("mlp", b)):
+        row |= {name: s.mean() / t.mean(), f"{name}_se": ratio_se(s.tolist(), t.tolist(), 8)}
+        row[f"{name}_episode_returns"] = s.tolist()
+    return row
+
+
 def test_table_shows_standard_errors_and_stars_a_clear_difference():
-    from unilegs.training.distill import format_table, ratio_se
+    from unilegs.training.distill import format_table
 
     rng = np.random.default_rng(1)
-    table = {}
-    for robot, gap in (("a1", 0.0), ("aliengo", 0.2)):
-        t, a, _ = _paired_episodes(rng, 2, 8)
-        b = a - gap * t.mean() + rng.normal(0.0, 0.01, a.size)  # aliengo: b clearly below a
-        row = {"episodes": 8, "teacher_episode_returns": t.tolist()}
-        for name, s in (("transformer", a), ("mlp", b)):
-            row |= {name: s.mean() / t.mean(), f"{name}_se": ratio_se(s.tolist(), t.tolist(), 8)}
-            row[f"{name}_episode_returns"] = s.tolist()
-        table[robot] = row
-    lines = {ln.split("|")[1].strip(): ln for ln in format_table(table, ["transformer", "mlp"]).splitlines()}
+    table = {"a1": _row(rng, 0.0), "aliengo": _row(rng, 0.2)}
+    md = format_table(table, ["transformer", "mlp"])
+    lines = {ln.split("|")[1].strip(): ln for ln in md.splitlines()}
     assert "±" in lines["A1"] and not lines["A1"].rstrip(" |").endswith("*")
     assert lines["Aliengo"].rstrip(" |").endswith("*")
-    assert "| transformer - mlp |" in format_table(table, ["transformer", "mlp"]).splitlines()[0]
+    assert "| transformer - mlp |" in md.splitlines()[0]
+    # the average: the mean of the rows, its error sqrt(sum se^2) / k
+    se = np.hypot(table["a1"]["transformer_se"], table["aliengo"]["transformer_se"]) / 2
+    mean = (table["a1"]["transformer"] + table["aliengo"]["transformer"]) / 2
+    assert f"| {mean:.4f} ± {se:.4f} |" in lines["*Average (training)*"]
+    # one student: no difference column
+    assert "-" not in format_table(table, ["mlp"]).splitlines()[0].replace("|---", "")
