@@ -699,6 +699,11 @@ def row_label(key: str, row: dict) -> str:
     return name
 
 
+def table_sections(table: dict) -> dict[str, list[str]]:
+    """The table's row keys by section (``ROW_KINDS``), in table order."""
+    return {k: [key for key in table if row_kind(key, table[key]) == k] for k in ROW_KINDS}
+
+
 def format_table(table: dict, students: list[str]) -> str:
     """The paper's Table III as Markdown: training robots and their average, held-out variants and theirs, then the
     zero-shot test robot and the robots on model files. Rows that carry episode returns show each value's standard
@@ -728,7 +733,7 @@ def format_table(table: dict, students: list[str]) -> str:
             cells.append(mean_cell(diffs, [difference_se(table[k], *pair) for k in keys], star=True))
         return f"| {label} | 1.0000 | " + " | ".join(cells) + " |"
 
-    section = {k: [key for key in table if row_kind(key, table[key]) == k] for k in ROW_KINDS}
+    section = table_sections(table)
     for kind, average in (("train", "*Average (training)*"), ("held_out", "*Average (held-out variants)*")):
         for key in section[kind]:
             lines.append(line(row_label(key, table[key]), [key]))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from unilegs.training.distill import row_kind, row_label
+from unilegs.training.distill import row_label, table_sections
 
 HERE = Path(__file__).parent
 T, M = "transformer_dagger", "mlp_dagger"
@@ -21,12 +21,10 @@ def load(terrain: str, reward: str) -> dict:
 
 def rows(table: dict) -> list[tuple[str, list[str]]]:
     """(label, row keys) for the training rows, their average, the held-out average and the Go2 rows."""
-    train = [k for k in table if row_kind(k, table[k]) == "train"]
-    held = [k for k in table if row_kind(k, table[k]) == "held_out"]
-    rest = [k for k in table if row_kind(k, table[k]) in ("test", "model")]
-    out = [(row_label(k, table[k]), [k]) for k in train] + [("*average, training*", train)]
-    out += [("*average, held-out variants*", held)] + [(row_label(k, table[k]), [k]) for k in rest]
-    return out
+    sec = table_sections(table)
+    out = [(row_label(k, table[k]), [k]) for k in sec["train"]] + [("*average, training*", sec["train"])]
+    out += [("*average, held-out variants*", sec["held_out"])]
+    return out + [(row_label(k, table[k]), [k]) for k in sec["test"] + sec["model"]]
 
 
 def cell(table: dict, keys: list[str]) -> str:

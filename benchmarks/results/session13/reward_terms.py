@@ -19,7 +19,7 @@ from unilegs.training.students import load_student
 
 
 def term_sums(desc, act, cmd, episodes):
-    cfg = eval_config("flat", None, 4, "medium", 0.0, "nominal", desc.leg_length)
+    cfg = eval_config("flat", leg_length=desc.leg_length)
     cmds = np.repeat(np.asarray([cmd], dtype=np.float64), episodes, axis=0)
     env = fixed_command_env(desc, cfg, cmds, seed=0, model="builtin", level=4)
     obs = env.get_observations()["policy"].numpy()
