@@ -34,6 +34,8 @@ from torch import nn
 from tqdm import tqdm
 
 from unilegs.robot import RobotDescription, load_robot
+from unilegs.training.calibration import calibrate as calibrate_labels
+from unilegs.training.calibration import label
 from unilegs.training.presets import env_config_of
 from unilegs.training.students import (
     BASE_DESC_SIZE,
@@ -246,6 +248,8 @@ class DampingSplitTeacher:
     compromises (it overshoots on lightly damped joints and is slow on damped ones); two teachers, each good in its
     band, give labels that differ with the damping, which the student can only tell from the observation history."""
 
+    needs_damping = True  # ``calibration.label`` passes each env's damping
+
     def __init__(self, light, damped, above: float) -> None:
         self.light, self.damped, self.above = light, damped, float(above)
 
@@ -258,30 +262,43 @@ class DampingSplitTeacher:
 
 
 def _label(labeller, obs: np.ndarray, env) -> np.ndarray:
-    """The labeller's actions for ``obs``; a ``DampingSplitTeacher`` also gets each env's joint damping."""
-    if isinstance(labeller, DampingSplitTeacher):
-        return labeller(obs, env.randomizer.damping.mean(axis=1))
-    return labeller(obs)
+    """The labeller's actions for ``obs``; a ``DampingSplitTeacher`` or ``CalibratedTeacher`` also gets each env's
+    mean leg-joint damping."""
+    return label(labeller, obs, env.randomizer.damping.mean(axis=1))
 
 
-def load_labeller(checkpoint: str | Path, damped: tuple[str, float] | None = None, env_overrides: dict | None = None):
+def load_labeller(
+    checkpoint: str | Path,
+    damped: tuple[str, float] | None = None,
+    env_overrides: dict | None = None,
+    calibrate: str | None = None,
+    log=print,
+):
     """(description, labeller, env config) of a teacher checkpoint; with ``damped`` = (checkpoint, D), a
     ``DampingSplitTeacher`` of the two whose rollouts run in the damped teacher's training env (with
     ``env_overrides`` laid over it, as DAgger's rollouts are): it must draw joint damping across D, or one of the two
-    would label nothing. A one-line ``ValueError`` when they do not fit."""
+    would label nothing. ``calibrate``: a ``calibration.REFERENCES`` entry, the labeller's commands calibrated over
+    the damping its rollouts draw (``calibration.calibrate``, the measured table to ``log``). A one-line
+    ``ValueError`` when they do not fit."""
     from unilegs.training.evaluate import load_robot_teacher, load_teacher
     from unilegs.training.presets import deep_merge
 
-    desc, act, cfg = load_teacher(checkpoint)
-    if damped is None:
-        return desc, act, cfg
-    path, above = damped
-    try:
-        _, dact, dcfg = load_robot_teacher(desc.name, path)
-    except ValueError as e:
-        raise ValueError(f"--damped-teacher {desc.name}={path}: {e}") from None
-    _check_split(path, above, deep_merge(dcfg, env_overrides or {}))
-    return desc, DampingSplitTeacher(act, dact, above), dcfg
+    desc, labeller, cfg = load_teacher(checkpoint)
+    if damped is not None:
+        path, above = damped
+        try:
+            _, dact, cfg = load_robot_teacher(desc.name, path)
+        except ValueError as e:
+            raise ValueError(f"--damped-teacher {desc.name}={path}: {e}") from None
+        _check_split(path, above, deep_merge(cfg, env_overrides or {}))
+        labeller = DampingSplitTeacher(labeller, dact, above)
+    if calibrate is not None:
+        env = deep_merge(env_config_of(cfg), env_overrides or {})
+        try:
+            labeller = calibrate_labels(desc, labeller, env, calibrate, log=log) or labeller
+        except ValueError as e:
+            raise ValueError(f"--calibrate-commands: teacher of {desc.name} ({checkpoint}): {e}") from None
+    return desc, labeller, cfg
 
 
 def _check_split(path: str, above: float, cfg: dict) -> None:
@@ -315,11 +332,14 @@ def collect(
     engine: str | None = None,
     device: str | None = None,
     damped: tuple[str, float] | None = None,
+    calibrate: str | None = None,
+    log=print,
 ) -> RobotData:
     """(obs, teacher action) pairs from a teacher checkpoint written by ``unilegs-train teacher``; ``engine`` /
     ``device`` run the rollouts on another simulator (``--engine warp --device cuda``), the teacher acts on the CPU;
-    ``damped`` = (checkpoint, D): that teacher labels and drives the envs at joint damping >= D (``load_labeller``)."""
-    desc, act, cfg = load_labeller(teacher_checkpoint, damped)
+    ``damped`` = (checkpoint, D): that teacher labels and drives the envs at joint damping >= D; ``calibrate``: its
+    commands calibrated across damping (both ``load_labeller``)."""
+    desc, act, cfg = load_labeller(teacher_checkpoint, damped, calibrate=calibrate, log=log)
     return rollout_pairs(desc, act, act, pairs, num_envs, seed, with_engine(env_config_of(cfg), engine, device))
 
 
@@ -506,17 +526,21 @@ def dagger(
     sim_device: str | None = None,
     env_overrides: dict | None = None,
     damped: dict[str, tuple[str, float]] | None = None,
+    calibrate: dict[str, str] | None = None,
 ) -> tuple[nn.Module, list[RobotData]]:
     """Student acts, teachers label, aggregate, retrain; ``rounds`` times. Retraining runs on ``device``; the
     rollouts on ``engine`` / ``sim_device`` (None: each teacher's config), student and teachers acting on the CPU;
     ``env_overrides`` is laid over every teacher's env config for the rollouts (e.g. a damping range); ``damped``:
-    {robot: (checkpoint, D)}, a second teacher for that robot's states at joint damping >= D (``load_labeller``)."""
+    {robot: (checkpoint, D)}, a second teacher for that robot's states at joint damping >= D; ``calibrate``:
+    {robot: reference}, those teachers' commands calibrated across the damping their rollouts draw (both
+    ``load_labeller``)."""
     from unilegs.training.presets import deep_merge
 
     data = {d.robot: d for d in datasets}
     for r in range(rounds):
         for robot, ckpt in teachers.items():
-            desc, teacher, cfg = load_labeller(ckpt, (damped or {}).get(robot), env_overrides)
+            split, ref = (damped or {}).get(robot), (calibrate or {}).get(robot)
+            desc, teacher, cfg = load_labeller(ckpt, split, env_overrides, ref, log)
             new = rollout_pairs(
                 desc,
                 VariantStudent(model, desc.num_joints),  # each env's own variant's descriptors

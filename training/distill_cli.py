@@ -49,6 +49,7 @@ def add_parsers(sub) -> None:
     c = sub.add_parser("collect", help="roll out every training teacher and store (obs, teacher action) pairs")
     _teacher_args(c)
     _damped_args(c)
+    _calibrate_arg(c)
     c.add_argument("--preset", choices=sorted(DISTILL_PRESETS), default="cpu")
     c.add_argument("--out", default="runs/distill/data")
     c.add_argument("--seed", type=int, default=0)
@@ -85,6 +86,7 @@ def add_parsers(sub) -> None:
     )
     _teacher_args(s)
     _damped_args(s)
+    _calibrate_arg(s)
     s.add_argument("--out", help="checkpoint path (default runs/distill/<kind>.pt)")
     s.add_argument("--seed", type=int, default=0)
     _sim_args(
@@ -139,6 +141,43 @@ def _damped_args(p) -> None:
     )
 
 
+def _calibrate_arg(p) -> None:
+    p.add_argument(
+        "--calibrate-commands",
+        action="append",
+        default=[],
+        metavar="[ROBOT=]REFERENCE",
+        help="label each env with the teacher's action for its command scaled by a gain measured at the env's "
+        "leg-joint damping (training/calibration.py); REFERENCE 'nominal': what the teacher does at the nominal "
+        "damping (labels there unchanged), 'command': the commanded velocity itself (the teacher must follow every "
+        "axis); bare: every teacher, ROBOT=: that robot's (repeatable, overrides a bare one)",
+    )
+
+
+def calibrations(items: list[str]) -> dict[str, str]:
+    """``--calibrate-commands`` items as {robot: reference} (every training robot for a bare reference, a robot's
+    own item over it); a one-line ``ValueError`` for an unknown robot or reference or a robot given twice."""
+    from unilegs.training.calibration import REFERENCES
+
+    out: dict[str, str] = {}
+    for item in sorted(items, key=lambda i: "=" in i):  # bare first: a robot's own item overrides it
+        robot, sep, ref = item.rpartition("=")
+        if ref not in REFERENCES:
+            raise ValueError(f"--calibrate-commands {item}: the reference is one of {', '.join(REFERENCES)}")
+        if not sep:
+            if any("=" not in i for i in items if i != item) or items.count(item) > 1:
+                raise ValueError("--calibrate-commands: give one bare REFERENCE (ROBOT=REFERENCE for the others)")
+            out = dict.fromkeys(TRAIN_ROBOTS, ref)
+            continue
+        if robot not in TRAIN_ROBOTS:
+            names = ", ".join(TRAIN_ROBOTS)
+            raise ValueError(f"--calibrate-commands {item}: {robot!r} is not a training robot ({names})")
+        if sum(i.rpartition("=")[0] == robot for i in items) > 1:
+            raise ValueError(f"--calibrate-commands {item}: {robot} is given twice")
+        out[robot] = ref
+    return out
+
+
 def damped_teachers(args) -> dict[str, tuple[str, float]]:
     """``--damped-teacher`` / ``--damped-above`` as {robot: (checkpoint, D)}; a one-line ``ValueError`` when bad."""
     items = teacher_args(args.damped_teacher, TRAIN_ROBOTS, "a training robot", flag="--damped-teacher")
@@ -182,6 +221,7 @@ def collect_main(args) -> int:
         explicit = teacher_args(args.teacher, TRAIN_ROBOTS, "a training robot")  # go2 is never distilled
         teachers = find_teachers(args.teachers, explicit, TRAIN_ROBOTS)
         damped = damped_teachers(args)
+        calibrate = calibrations(args.calibrate_commands)
     except ValueError as e:
         print(f"unilegs-train collect: {e}", file=sys.stderr)
         return 2
@@ -193,7 +233,7 @@ def collect_main(args) -> int:
         if not teachers:
             return 2
     try:  # every teacher loads before anything is written or minutes of rollouts spent on the others
-        _check_teachers(teachers, damped)
+        _check_teachers(teachers, damped, calibrate=calibrate)
         output_file("--out", Path(args.out) / f"{next(iter(teachers))}.npz")
     except (OSError, ValueError) as e:
         print(f"unilegs-train collect: {e}", file=sys.stderr)
@@ -202,7 +242,16 @@ def collect_main(args) -> int:
     Path(args.out).mkdir(parents=True, exist_ok=True)
     for robot, ckpt in teachers.items():
         split = damped.get(robot)
-        data = collect(ckpt, p.pairs, p.collect_envs, args.seed, engine=args.engine, device=args.device, damped=split)
+        data = collect(
+            ckpt,
+            p.pairs,
+            p.collect_envs,
+            args.seed,
+            engine=args.engine,
+            device=args.device,
+            damped=split,
+            calibrate=calibrate.get(robot),
+        )
         data.save(Path(args.out) / f"{robot}.npz")
         also = f" (and {split[0]} at joint damping >= {split[1]:g})" if split else ""
         print(f"unilegs-train collect: {robot}: {len(data.obs)} pairs from {ckpt}{also}")
@@ -210,10 +259,14 @@ def collect_main(args) -> int:
 
 
 def _check_teachers(
-    teachers: dict[str, str], damped: dict[str, tuple[str, float]] | None = None, env_overrides: dict | None = None
+    teachers: dict[str, str],
+    damped: dict[str, tuple[str, float]] | None = None,
+    env_overrides: dict | None = None,
+    calibrate: dict[str, str] | None = None,
 ) -> None:
     """Load every {robot: checkpoint} (and damped teacher) once, so a missing or foreign one is a one-line
-    ``ValueError`` up front."""
+    ``ValueError`` up front; ``calibrate`` ({robot: reference}): calibrate those (seconds a teacher), so one that
+    cannot be is too."""
     from unilegs.training.distill import load_labeller
     from unilegs.training.evaluate import load_robot_teacher
 
@@ -223,6 +276,9 @@ def _check_teachers(
         if robot not in teachers:
             raise ValueError(f"--damped-teacher {robot}={split[0]}: {robot} has no teacher for the other states")
         load_labeller(teachers[robot], split, env_overrides)
+    for robot, ref in (calibrate or {}).items():
+        if robot in teachers:
+            load_labeller(teachers[robot], (damped or {}).get(robot), env_overrides, ref, log=lambda _: None)
 
 
 def _dagger_overrides(items: list[str]) -> dict:
@@ -246,7 +302,10 @@ def student_main(args) -> int:
         damped = damped_teachers(args)
         if damped and not args.dagger:
             raise ValueError("--damped-teacher labels DAgger's rollouts: give --dagger (or use it with collect)")
+        if args.calibrate_commands and not args.dagger:
+            raise ValueError("--calibrate-commands calibrates DAgger's labels: give --dagger (or use it with collect)")
         rollout_over = _dagger_overrides(args.dagger_set)
+        calibrate = calibrations(args.calibrate_commands)
         for flag in ("epochs", "dagger_rounds", "dagger_epochs", "dagger_envs"):
             if getattr(args, flag) is not None:  # 0 would silently fall back to the preset, -1 crash later
                 number(f"--{flag.replace('_', '-')}", getattr(args, flag), 1, 100_000, integer=True)
@@ -274,7 +333,7 @@ def student_main(args) -> int:
     if args.dagger:  # DAgger's teachers load before minutes of offline training, not after
         try:
             found = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
-            _check_teachers(found, damped, rollout_over)
+            _check_teachers(found, damped, rollout_over, calibrate)
         except ValueError as e:
             print(f"unilegs-train student: {e}", file=sys.stderr)
             return 2
@@ -337,6 +396,7 @@ def student_main(args) -> int:
             sim_device=sim_device,
             env_overrides=rollout_over,
             damped=damped,
+            calibrate=calibrate,
         )
         seconds += time.perf_counter() - t0
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
@@ -352,6 +412,7 @@ def student_main(args) -> int:
             "init": args.init,
             "dagger_env_overrides": rollout_over,
             "damped_teachers": {r: {"checkpoint": c, "above": d} for r, (c, d) in damped.items()},
+            "calibrate_commands": calibrate,
         },
     )
     print(f"unilegs-train student: wrote {out} (best offline val mse {best_val:.5f}, {seconds:.0f} s)")
