@@ -1,8 +1,7 @@
 """Command calibration of a teacher's labels across leg-joint damping.
 
-Why: on damped joints every teacher reaches a smaller fraction of its command than on the nominal joints (A1's,
-damping 2: 0.81 of a 0.8 rad/s turn, 0.70 of a 0.3 m/s strafe; on Menagerie's Go2 its students and Go2's own
-teachers turn at 0.66-0.70 of the command), and a student distilled from those labels inherits the slowdown. A
+Why: on damped joints a teacher reaches a smaller fraction of its command than on the nominal joints (measured:
+README, "Menagerie's Go2"), and a student distilled from those labels inherits the slowdown. A
 ``CalibratedTeacher`` labels an env at damping d with the teacher's action for the command scaled by
 ``gain(d) = ratio(d_nominal) / ratio(d)`` (``ratio``: achieved / commanded velocity, measured per axis in the
 teacher's own env at fixed damping, ``command_ratios``), clipped to the robot's command ranges: at the nominal
@@ -75,18 +74,19 @@ def command_ratios(
     return out
 
 
-def calibration_gains(ratios: np.ndarray, reference: str = "command") -> np.ndarray:
+def calibration_gains(ratios: np.ndarray, reference: str = "command", dampings: np.ndarray | None = None) -> np.ndarray:
     """(D, 3) command gains from ``command_ratios`` whose first row is the nominal damping, bounded to
     ``GAIN_BOUNDS``: ``reference`` "command", 1 / ratio(d) (the label's command is the one the teacher reaches the real
     command with); "nominal", ratio(nominal) / ratio(d) (labels at the nominal damping unchanged). A ``ValueError``
-    naming the axis and row where the teacher does not move."""
+    naming the axis and damping (``dampings``, the rows') where the teacher does not move."""
     if reference not in REFERENCES:
         raise ValueError(f"unknown calibration reference {reference!r}; choose one of {', '.join(REFERENCES)}")
     bad = ~np.isfinite(ratios) | (ratios < MIN_RATIO)
     if bad.any():
         i, k = np.argwhere(bad)[0]
+        where = f"damping {dampings[i]:.2f} N m s/rad" if dampings is not None else f"calibration row {i}"
         raise ValueError(
-            f"the teacher reaches {ratios[i, k]:.3f} of its {COMMAND_AXES[k]} command at calibration damping row {i} "
+            f"the teacher reaches {ratios[i, k]:.3f} of its {COMMAND_AXES[k]} command at {where} "
             f"(below {MIN_RATIO}): it cannot be calibrated there"
         )
     ref = ratios[:1] if reference == "nominal" else np.ones((1, 3))
@@ -95,7 +95,9 @@ def calibration_gains(ratios: np.ndarray, reference: str = "command") -> np.ndar
 
 class CalibratedTeacher:
     """``labeller`` given, per env, its command scaled by the gain at that env's leg-joint damping (linear between the
-    measured dampings, constant beyond them) and clipped to the robot's command ranges (module docstring)."""
+    measured dampings, constant beyond them) and clipped to the robot description's command ranges (module docstring).
+    Those can be wider than the ranges the teacher trained on (the cpu preset narrows wz to +-0.8): at the edge of its
+    range a teacher is asked for more than it practised (the README says what that was measured to give)."""
 
     needs_damping = True
 
@@ -123,23 +125,36 @@ class CalibratedTeacher:
         return label(self.labeller, frames.reshape(len(obs), -1), damping)
 
 
+def _range_points(jd: dict, labeller, points: int) -> list[float]:
+    """The dampings measured across an env's ``[randomization.joint_damping]`` range: ``points`` evenly spaced (also
+    for a "log_uniform" draw: the measured ratios change smoothly with damping), and for a ``DampingSplitTeacher``
+    both sides of its split, so no interpolation interval mixes the two teachers."""
+    lo, hi = (float(v) for v in jd["range"])
+    out = [float(x) for x in np.linspace(lo, hi, points)]
+    above = getattr(labeller, "above", None)
+    if above is not None and lo < above < hi:
+        out += [above - 1e-3, above]
+    return sorted(out)
+
+
 def calibrate(
     desc: RobotDescription, labeller, cfg: dict, reference: str = "command", points: int = 5, log=print
 ) -> CalibratedTeacher | None:
     """``labeller`` calibrated (``calibration_gains``' ``reference``) at the robot's nominal damping and, when its env
-    ``cfg`` draws joint damping, at ``points`` dampings across that range; the measured table goes to ``log``. None
-    when there is nothing to correct: "nominal" on an env that draws no damping."""
+    ``cfg`` draws joint damping, at dampings across that range (``_range_points``); the measured table goes to
+    ``log``. None when there is nothing to correct: "nominal" on an env that draws no damping. The nominal damping is
+    the description's, where the builtin robot and Table III run, even when the env never draws it (A1: 0.01 against
+    0.1-2.5)."""
     jd = cfg.get("randomization", {}).get("joint_damping", {})
     nominal = float(np.mean([j.damping for j in desc.joints]))
-    dampings = np.array([nominal])
-    if jd.get("enabled"):
-        lo, hi = (float(v) for v in jd["range"])
-        dampings = np.concatenate([dampings, np.linspace(lo, hi, points)])
-    elif reference == "nominal":
+    if not jd.get("enabled") and reference == "nominal":
         log(f"calibration {desc.name}: its env draws no joint damping; labels unchanged")
         return None
+    dampings = np.array([nominal, *(_range_points(jd, labeller, points) if jd.get("enabled") else [])])
+    _, first = np.unique(np.round(dampings, 6), return_index=True)
+    dampings = dampings[np.sort(first)]  # the nominal first (the "nominal" reference), each damping once
     ratios = command_ratios(desc, labeller, cfg, dampings)
-    gains = calibration_gains(ratios, reference)
+    gains = calibration_gains(ratios, reference, dampings)
     for d, r, g in zip(dampings, ratios, gains, strict=True):
         log(
             f"calibration {desc.name} ({reference}): damping {d:.2f}  achieved/commanded "

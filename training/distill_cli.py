@@ -154,6 +154,11 @@ def _calibrate_arg(p) -> None:
     )
 
 
+def named_robots(items: list[str]) -> set[str]:
+    """The robots ``--calibrate-commands`` names as ROBOT=REFERENCE."""
+    return {i.rpartition("=")[0] for i in items if "=" in i}
+
+
 def calibrations(items: list[str]) -> dict[str, str]:
     """``--calibrate-commands`` items as {robot: reference} (every training robot for a bare reference, a robot's
     own item over it); a one-line ``ValueError`` for an unknown robot or reference or a robot given twice."""
@@ -233,7 +238,7 @@ def collect_main(args) -> int:
         if not teachers:
             return 2
     try:  # every teacher loads before anything is written or minutes of rollouts spent on the others
-        _check_teachers(teachers, damped, calibrate=calibrate)
+        _check_teachers(teachers, damped, calibrate=calibrate, named=named_robots(args.calibrate_commands))
         output_file("--out", Path(args.out) / f"{next(iter(teachers))}.npz")
     except (OSError, ValueError) as e:
         print(f"unilegs-train collect: {e}", file=sys.stderr)
@@ -263,10 +268,15 @@ def _check_teachers(
     damped: dict[str, tuple[str, float]] | None = None,
     env_overrides: dict | None = None,
     calibrate: dict[str, str] | None = None,
+    named: set[str] | None = None,
 ) -> None:
     """Load every {robot: checkpoint} (and damped teacher) once, so a missing or foreign one is a one-line
-    ``ValueError`` up front; ``calibrate`` ({robot: reference}): calibrate those (seconds a teacher), so one that
-    cannot be is too."""
+    ``ValueError`` up front; ``calibrate`` ({robot: reference}): calibrate those (seconds a teacher, the rollout
+    config's notes silenced), so one that cannot be is too; ``named``: robots given as ROBOT=REFERENCE, refused
+    without a teacher."""
+    import contextlib
+    import io
+
     from unilegs.training.distill import load_labeller
     from unilegs.training.evaluate import load_robot_teacher
 
@@ -276,9 +286,13 @@ def _check_teachers(
         if robot not in teachers:
             raise ValueError(f"--damped-teacher {robot}={split[0]}: {robot} has no teacher for the other states")
         load_labeller(teachers[robot], split, env_overrides)
+    missing = sorted((named or set()) - set(teachers))
+    if missing:
+        raise ValueError(f"--calibrate-commands {missing[0]}={(calibrate or {})[missing[0]]}: it has no teacher")
     for robot, ref in (calibrate or {}).items():
         if robot in teachers:
-            load_labeller(teachers[robot], (damped or {}).get(robot), env_overrides, ref, log=lambda _: None)
+            with contextlib.redirect_stderr(io.StringIO()):  # the error is the line that matters, not a note
+                load_labeller(teachers[robot], (damped or {}).get(robot), env_overrides, ref, log=lambda _: None)
 
 
 def _dagger_overrides(items: list[str]) -> dict:
@@ -333,7 +347,7 @@ def student_main(args) -> int:
     if args.dagger:  # DAgger's teachers load before minutes of offline training, not after
         try:
             found = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
-            _check_teachers(found, damped, rollout_over, calibrate)
+            _check_teachers(found, damped, rollout_over, calibrate, named_robots(args.calibrate_commands))
         except ValueError as e:
             print(f"unilegs-train student: {e}", file=sys.stderr)
             return 2

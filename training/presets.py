@@ -205,24 +205,7 @@ def env_config_of(run_cfg: dict) -> dict:
             file=sys.stderr,
         )
         return _overlay(current, run_cfg) | {k: v for k, v in run_cfg.items() if k in RUN_KEYS}
-    return _fill(run_cfg, current)
-
-
-def _fill(run: dict, current: dict) -> dict:
-    """``run`` (valid: every key known) with the keys added since it trained taken from ``current``, switchable tables
-    off (as in ``_overlay``). Why: an env reads every key of today's schema; a run from before a key existed would
-    otherwise stop with a KeyError."""
-    out = copy.deepcopy(run)
-    for key, default in current.items():
-        if key not in run:
-            out[key] = (
-                _overlay(default, {"enabled": False})
-                if isinstance(default, dict) and "enabled" in default
-                else (copy.deepcopy(default))
-            )
-        elif isinstance(default, dict) and isinstance(run[key], dict):
-            out[key] = _fill(run[key], default)
-    return out
+    return run_cfg
 
 
 def _overlay(current: dict, run: dict) -> dict:

@@ -28,8 +28,8 @@ def test_gains_aim_at_the_nominal_damping_or_at_the_command():
     assert np.allclose(nominal[0], 1.0) and np.allclose(nominal[1], [1.2, 2.0, 2.0])
     assert np.allclose(nominal[2], [3.0, 1.0 / 3.0, 1.0])  # bounded to 1/3-3
     assert np.allclose(calibration_gains(ratios, "command")[1], [1.0, 1 / 0.75, 1 / 0.6])
-    with pytest.raises(ValueError, match="0.010 of its wz command at calibration damping row 1"):
-        calibration_gains(np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.01]]))
+    with pytest.raises(ValueError, match="0.010 of its wz command at damping 2.00 N m s/rad"):
+        calibration_gains(np.array([[1.0, 1.0, 1.0], [1.0, 1.0, 0.01]]), dampings=np.array([0.1, 2.0]))
     with pytest.raises(ValueError, match="unknown calibration reference"):
         calibration_gains(ratios, "teacher")
 
@@ -45,7 +45,9 @@ def test_a_calibrated_label_is_the_teacher_on_the_scaled_command_of_every_frame(
     frames = obs.reshape(3, layout.history, layout.frame_size)
     frames[:, :, cmd] = np.array([0.5, 0.3, 0.8]) * COMMAND_SCALE
     frames[2, :, cmd] = np.array([0.9, -0.3, -0.8]) * COMMAND_SCALE
-    cal(obs.copy(), np.array([0.1, 1.05, 2.5]))
+    observed = obs.copy()
+    cal(obs, np.array([0.1, 1.05, 2.5]))
+    assert np.array_equal(obs, observed)  # the observation the rollout stores is not touched
     got = seen[0].reshape(3, layout.history, layout.frame_size)
     sent = got[:, :, cmd] / COMMAND_SCALE
     assert np.allclose(sent[0], [0.5, 0.3, 0.8])  # at the nominal damping: unchanged
@@ -78,6 +80,15 @@ def test_measured_ratios_fall_with_damping_and_calibration_raises_them():
     assert (after[0, 1:] > ratios[1, 1:] + 0.1).all(), (ratios, after)
 
 
+def test_a_split_teacher_is_measured_on_both_sides_of_its_split():
+    from unilegs.training.calibration import _range_points
+
+    split = DampingSplitTeacher(None, None, 1.0)
+    jd = {"enabled": True, "range": [0.1, 2.5]}
+    assert _range_points(jd, split, 5) == pytest.approx([0.1, 0.7, 0.999, 1.0, 1.3, 1.9, 2.5])
+    assert _range_points(jd, object(), 3) == pytest.approx([0.1, 1.3, 2.5])
+
+
 def test_collect_calibrates_the_teacher_over_its_envs_damping(capsys):
     desc, labeller, cfg = load_labeller(str(A1_AGILE), calibrate="nominal")
     assert isinstance(labeller, CalibratedTeacher)
@@ -108,7 +119,14 @@ def test_a_robots_own_reference_overrides_the_bare_one():
 @pytest.mark.parametrize(
     "cmd, extra, says",
     [
-        (["collect"], ["--teacher", f"aliengo={ALIENGO}", "--calibrate-commands", "command"], "teacher of aliengo"),
+        (["collect"], ["--teacher", f"aliengo={ALIENGO}", "--calibrate-commands", "command"], "cannot be calibrated"),
+        (["collect"], ["--teacher", f"a1={A1_AGILE}", "--calibrate-commands", "anymal=nominal"], "has no teacher"),
+        (["collect"], ["--teacher", f"a1={A1_AGILE}", *["--calibrate-commands", "a1=nominal"] * 2], "given twice"),
+        (
+            ["collect"],
+            ["--teacher", f"a1={A1_AGILE}", "--calibrate-commands", "nominal", "--calibrate-commands", "command"],
+            "one bare",
+        ),
         (["collect"], ["--teacher", f"a1={A1_AGILE}", "--calibrate-commands", "exact"], "one of command, nominal"),
         (["collect"], ["--teacher", f"a1={A1_AGILE}", "--calibrate-commands", "go2=nominal"], "not a training robot"),
         (["collect"], ["--teacher", f"a1={A1_AGILE}", *["--calibrate-commands", "nominal"] * 2], "one bare"),
@@ -121,6 +139,6 @@ def test_bad_calibration_is_one_line_and_writes_nothing(tmp_path, capsys, monkey
     out = tmp_path / "pairs"
     where = ["--out", str(out)] if cmd == ["collect"] else ["--data", str(tmp_path), "--out", str(out / "s.pt")]
     assert train_main([*cmd, "--teachers", str(tmp_path / "none"), *extra, *where]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert says in err[-1], err
+    err = capsys.readouterr().err.strip().splitlines()  # a note on the robots without teachers, then the error
+    assert says in err[-1] and all(line.startswith("unilegs-train ") for line in err), err
     assert not ran and not out.exists()

@@ -13,7 +13,6 @@ from tensordict import TensorDict
 
 from unilegs.robot import load_robot
 from unilegs.training.cli import eval_main, train_main
-from unilegs.training.env import LocomotionEnv
 from unilegs.training.evaluate import evaluate_policy, load_teacher
 from unilegs.training.models import LayerNormMLPModel
 from unilegs.training.presets import load_config, to_toml
@@ -49,24 +48,6 @@ def test_a_run_of_an_older_schema_rolls_out_in_its_own_terrain_and_randomisation
     assert rnd["ground_friction"]["enabled"] and rnd["ground_friction"]["range"] == [0.4, 1.25]
     assert not any(rnd[k]["enabled"] for k in ("joint_damping", "armature", "action_latency", "obs_noise"))
     assert not cfg["family"]["enabled"]
-
-
-def test_a_valid_run_from_before_a_key_existed_gets_the_current_default():
-    """go2-robust's config has every key it knew of but not those added since (``terrain.curriculum_up``): its env
-    gets today's default for them (an env reads every key), a switchable item it lacks comes out off, its own
-    values stay."""
-    from unilegs.training.presets import env_config_of, read_config
-
-    run = read_config(Path(__file__).parents[2] / "models/teachers/go2-robust/config.toml")
-    assert "curriculum_up" not in run["terrain"]
-    del run["randomization"]["push"]
-    cfg = env_config_of(run)
-    current = load_config("cpu")
-    assert cfg["terrain"]["curriculum_up"] == current["terrain"]["curriculum_up"]
-    assert cfg["randomization"]["push"]["enabled"] is False
-    assert cfg["randomization"]["joint_damping"] == run["randomization"]["joint_damping"]
-    assert cfg["commands"] == run["commands"] and "push" not in run["randomization"]  # the run is not changed
-    LocomotionEnv(load_robot("go2"), cfg, num_envs=2)  # rolls out (it stopped with a KeyError before)
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch 2.13 deprecates torch.jit.script; rsl_rl uses it
