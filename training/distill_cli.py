@@ -164,20 +164,22 @@ def calibrations(items: list[str]) -> dict[str, str]:
     own item over it); a one-line ``ValueError`` for an unknown robot or reference or a robot given twice."""
     from unilegs.training.calibration import REFERENCES
 
-    out: dict[str, str] = {}
-    for item in sorted(items, key=lambda i: "=" in i):  # bare first: a robot's own item overrides it
-        robot, sep, ref = item.rpartition("=")
+    parsed = [(item, *item.rpartition("=")) for item in items]  # (item, robot, "=", reference)
+    for item, _, _, ref in parsed:
         if ref not in REFERENCES:
             raise ValueError(f"--calibrate-commands {item}: the reference is one of {', '.join(REFERENCES)}")
+    bare = [ref for _, _, sep, ref in parsed if not sep]
+    if len(bare) > 1:
+        raise ValueError("--calibrate-commands: give one bare REFERENCE (ROBOT=REFERENCE for the others)")
+    out = dict.fromkeys(TRAIN_ROBOTS, bare[0]) if bare else {}
+    named = [robot for _, robot, sep, _ in parsed if sep]
+    for item, robot, sep, ref in parsed:  # a robot's own item overrides the bare one
         if not sep:
-            if any("=" not in i for i in items if i != item) or items.count(item) > 1:
-                raise ValueError("--calibrate-commands: give one bare REFERENCE (ROBOT=REFERENCE for the others)")
-            out = dict.fromkeys(TRAIN_ROBOTS, ref)
             continue
         if robot not in TRAIN_ROBOTS:
             names = ", ".join(TRAIN_ROBOTS)
             raise ValueError(f"--calibrate-commands {item}: {robot!r} is not a training robot ({names})")
-        if sum(i.rpartition("=")[0] == robot for i in items) > 1:
+        if named.count(robot) > 1:
             raise ValueError(f"--calibrate-commands {item}: {robot} is given twice")
         out[robot] = ref
     return out
