@@ -189,23 +189,53 @@ def validate(cfg: dict, schema: dict, where: str = "config", path: str = "") -> 
 
 
 def env_config_of(run_cfg: dict) -> dict:
-    """The env config to roll a trained policy out in: its run's own config when it fits today's schema, else (a run
-    of an older schema: keys renamed or added since) the current config of its preset with the run's values laid over
-    it where today's schema still has the key, and every switchable item the run did not know of (a table with an
-    ``enabled`` key: a randomisation item, ``[family]``) off, as it was in that run; a note on stderr says so."""
+    """The env config to roll a trained policy out in: its run's own config when it fits today's schema and has
+    every key of it, else (a run of an older schema: keys renamed or added since) the current config of its preset
+    with the run's values laid over it where today's schema still has the key, the keys the run lacks at today's
+    defaults (``ABSENT_MEANT``'s at what their absence meant then), and every switchable item the run did not know
+    of (a table with an ``enabled`` key: a randomisation item, ``[family]``) off, as it was in that run; a note on
+    stderr says which."""
     current = load_config(run_cfg.get("preset", "cpu") if run_cfg.get("preset") in TRAINING_PRESETS else "cpu")
     try:
         validate(run_cfg, current, where="run config")
     except ConfigError as e:
-        import sys
+        why = str(e)
+    else:
+        lacks = _missing_keys(current, run_cfg)
+        if not lacks:
+            return run_cfg
+        why = f"run config predates {', '.join(lacks)}"
+    import sys
 
-        print(
-            f"note: {e}; rolling out in the current {current['preset']} preset's env with the run's own values "
-            "(terrain, randomisation) laid over it and the items it did not have off",
-            file=sys.stderr,
-        )
-        return _overlay(current, run_cfg) | {k: v for k, v in run_cfg.items() if k in RUN_KEYS}
-    return run_cfg
+    print(
+        f"note: {why}; rolling out in the current {current['preset']} preset's env with the run's own values "
+        "(terrain, randomisation) laid over it and the items it did not have off",
+        file=sys.stderr,
+    )
+    out = _overlay(current, run_cfg) | {k: v for k, v in run_cfg.items() if k in RUN_KEYS}
+    for key in _missing_keys(current, run_cfg):  # where the code knows what the absence meant, keep that meaning
+        if key in ABSENT_MEANT:
+            section, name = key.split(".")
+            out[section][name] = ABSENT_MEANT[key]
+    return out
+
+
+# What a key meant in the runs written before it existed, where that is not today's default (LocomotionEnv reads a
+# missing critic_frames the same way: the critic saw all H frames)
+ABSENT_MEANT: dict[str, Any] = {"env.critic_frames": 0}
+
+
+def _missing_keys(current: dict, run: dict, path: str = "") -> list[str]:
+    """The keys of ``current`` that ``run`` lacks (a missing table named once, not its keys); ``preset`` aside."""
+    out: list[str] = []
+    for key, default in current.items():
+        full = f"{path}.{key}" if path else key
+        if key not in run:
+            if path or key not in RUN_KEYS:
+                out.append(full)
+        elif isinstance(default, dict) and isinstance(run[key], dict):
+            out += _missing_keys(default, run[key], full)
+    return out
 
 
 def _overlay(current: dict, run: dict) -> dict:

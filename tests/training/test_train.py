@@ -47,7 +47,41 @@ def test_a_run_of_an_older_schema_rolls_out_in_its_own_terrain_and_randomisation
     rnd = cfg["randomization"]
     assert rnd["ground_friction"]["enabled"] and rnd["ground_friction"]["range"] == [0.4, 1.25]
     assert not any(rnd[k]["enabled"] for k in ("joint_damping", "armature", "action_latency", "obs_noise"))
+    assert not cfg["family"]["enabled"] and cfg["env"]["critic_frames"] == 0
+
+
+def test_a_run_that_predates_a_key_rolls_out_at_todays_default_with_a_note(capsys):
+    """go2-robust's config fits today's schema but predates the curriculum's keys and [family]: it rolled out with a
+    KeyError; now those keys take today's defaults, [family] is off as it was, the run's own values stay, and a note
+    names what was filled."""
+    from unilegs.training.env import LocomotionEnv
+    from unilegs.training.presets import env_config_of, read_config, validate
+
+    run = read_config(Path(__file__).parents[2] / "models/teachers/go2-robust/config.toml")
+    validate(run, load_config("cpu"))  # no unknown key: the older-schema path alone would not catch it
+    assert "curriculum_up" not in run["terrain"] and "family" not in run
+    cfg = env_config_of(run)
+    err = capsys.readouterr().err
+    assert "predates env.critic_frames, terrain.curriculum_up" in err and "family" in err
+    assert cfg["terrain"]["curriculum_up"] == load_config("cpu")["terrain"]["curriculum_up"]
     assert not cfg["family"]["enabled"]
+    assert cfg["env"]["critic_frames"] == 0  # all frames, as a run before the key trained (today's default: 1)
+    assert cfg["terrain"]["kind"] == run["terrain"]["kind"] == "mixed"
+    for key, item in run["randomization"].items():  # the run's own randomisation is kept as it was
+        assert (
+            cfg["randomization"][key] == item
+            if not isinstance(item, dict)
+            else item.items() <= cfg["randomization"][key].items()
+        ), key
+    env = LocomotionEnv(load_robot("go2"), cfg, num_envs=2, seed=0)
+    env.step(torch.zeros(2, env.num_actions))
+
+
+def test_a_run_with_every_key_is_rolled_out_as_it_is(capsys):
+    from unilegs.training.presets import env_config_of
+
+    run = load_config("cpu") | {"robot": "go2"}
+    assert env_config_of(run) is run and capsys.readouterr().err == ""
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch 2.13 deprecates torch.jit.script; rsl_rl uses it
