@@ -59,6 +59,12 @@ def add_parsers(sub) -> None:
     s.add_argument("--data", default="runs/distill/data")
     s.add_argument("--preset", choices=sorted(DISTILL_PRESETS), default="cpu")
     s.add_argument("--epochs", type=int, help="default: the preset's")
+    s.add_argument(
+        "--lr",
+        type=float,
+        help="peak learning rate of offline training (cosine to 5 %% of it); DAgger retraining uses half "
+        "(default: the preset's)",
+    )
     s.add_argument("--dagger", action="store_true", help="refine with DAgger rounds (needs --teachers)")
     s.add_argument("--dagger-rounds", type=int, help="default: the preset's")
     s.add_argument(
@@ -325,6 +331,8 @@ def student_main(args) -> int:
         for flag in ("epochs", "dagger_rounds", "dagger_epochs", "dagger_envs"):
             if getattr(args, flag) is not None:  # 0 would silently fall back to the preset, -1 crash later
                 number(f"--{flag.replace('_', '-')}", getattr(args, flag), 1, 100_000, integer=True)
+        if args.lr is not None:  # argparse takes "nan" and "inf" as floats
+            number("--lr", args.lr, 0.0, 1.0, lo_open=True)
     except ValueError as e:
         why = why or f"unilegs-train student: {e}"
     if why:
@@ -354,7 +362,7 @@ def student_main(args) -> int:
             print(f"unilegs-train student: {e}", file=sys.stderr)
             return 2
     p = DISTILL_PRESETS[args.preset]
-    epochs = args.epochs or p.epochs
+    epochs, lr = args.epochs or p.epochs, args.lr or p.lr
     model, history, best_val, seconds = None, [], float("nan"), 0.0
     if args.init:
         try:
@@ -381,7 +389,7 @@ def student_main(args) -> int:
             kind=args.kind,
             epochs=epochs,
             batch_size=p.batch_size,
-            lr=p.lr,
+            lr=lr,
             patience=p.patience,
             seed=args.seed,
             hparams=p.students[args.kind],
@@ -404,7 +412,7 @@ def student_main(args) -> int:
             envs,
             dagger_epochs,
             p.batch_size,
-            p.lr * 0.5,
+            lr * 0.5,
             args.seed,
             descriptor_noise=p.descriptor_noise,
             device=device,
@@ -426,6 +434,7 @@ def student_main(args) -> int:
             "history": history,
             "dagger": args.dagger,
             "init": args.init,
+            "lr": lr,
             "dagger_env_overrides": rollout_over,
             "damped_teachers": {r: {"checkpoint": c, "above": d} for r, (c, d) in damped.items()},
             "calibrate_commands": calibrate,

@@ -228,6 +228,27 @@ def test_student_cli_says_it_trains_the_init_network_not_the_presets(tmp_path, t
     assert load_student(tmp_path / "more.pt")[1]["hparams"] == {"hidden": [32]}
 
 
+def test_student_cli_lr_sets_the_optimiser_step(tmp_path, tiny_data):
+    """--lr overrides the preset's rate (recorded in the checkpoint): at 1e-9 the weights stay where --init left them,
+    at the preset's rate they move."""
+    from unilegs.training.cli import train_main
+    from unilegs.training.students import make_student
+
+    for d in tiny_data:
+        d.save(tmp_path / f"{d.robot}.npz")
+    init = tmp_path / "init.pt"
+    save_student(make_student("mlp", hidden=[32]), init, [d.robot for d in tiny_data])
+    argv = ["student", "--kind", "mlp", "--data", str(tmp_path), "--preset", "tiny", "--init", str(init)]
+    moved = {}
+    for name, extra in (("slow", ["--lr", "1e-9"]), ("preset", [])):
+        assert train_main([*argv, *extra, "--epochs", "1", "--out", str(tmp_path / f"{name}.pt")]) == 0
+        model, meta = load_student(tmp_path / f"{name}.pt")
+        assert meta["lr"] == (1e-9 if extra else DISTILL_PRESETS["tiny"].lr)
+        start = load_student(init)[0].state_dict()
+        moved[name] = max(float((t - start[k]).abs().max()) for k, t in model.state_dict().items())
+    assert moved["slow"] < 1e-6 < 1e-3 < moved["preset"]
+
+
 def test_student_cli_without_data_is_a_clear_error(tmp_path, capsys):
     from unilegs.training.cli import train_main
 

@@ -552,6 +552,7 @@ BAD_COUNTS = [
     ["student", "--kind", "mlp", "--epochs", "-1"],
     ["student", "--kind", "mlp", "--dagger-envs", "0"],
 ]
+BAD_RATES = [["student", "--kind", "mlp", "--lr", v] for v in ("0", "-0.001", "nan", "inf", "2")]
 
 
 @pytest.mark.parametrize("argv", BAD_COUNTS, ids=[" ".join(a[-2:]) for a in BAD_COUNTS])
@@ -563,6 +564,16 @@ def test_bad_training_count_is_refused_before_anything_is_made(argv, tmp_path, c
     extra = ["--out", str(out)] + (["--data", str(tmp_path)] if argv[0] == "student" else [])
     assert train_main([*argv, *extra]) == 2
     assert f"{argv[-2]} must be a finite integer" in one_line_error(capsys, "unilegs-train")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("argv", BAD_RATES, ids=[" ".join(a[-2:]) for a in BAD_RATES])
+def test_bad_learning_rate_is_refused_before_anything_is_made(argv, tmp_path, capsys):
+    from unilegs.training.cli import train_main
+
+    out = tmp_path / "student.pt"
+    assert train_main([*argv, "--data", str(tmp_path), "--out", str(out)]) == 2
+    assert "--lr must be a finite number in (0, 1]" in one_line_error(capsys, "unilegs-train")
     assert not out.exists()
 
 
