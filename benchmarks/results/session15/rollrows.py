@@ -5,8 +5,10 @@
 import re
 import sys
 
-PAT = re.compile(r"cmd \(([-\d.]+), ([-\d.]+), ([-\d.]+)\): walked\s+([\d.]+) s.*?heading frame vx ([-+\d.]+) "
-                 r"vy ([-+\d.]+) m/s wz ([-+\d.]+) rad/s.*?fault (\w+)")
+PAT = re.compile(
+    r"cmd \(([-\d.]+), ([-\d.]+), ([-\d.]+)\): walked\s+([\d.]+) s.*?heading frame vx ([-+\d.]+) "
+    r"vy ([-+\d.]+) m/s wz ([-+\d.]+) rad/s.*?fault (\w+)"
+)
 
 
 def cells(path: str) -> list[str]:
