@@ -82,10 +82,12 @@ def counting_shipped_policy(go2):
 
 
 def test_a_rehearsal_that_cannot_end_warm_s_before_the_deadline_is_skipped(go2):
-    """warm_s beyond half the control period leaves no room: the loop never rehearses (and still runs the policy)."""
+    """warm_s beyond half the control period (11 ms of 20 ms) leaves no room: the loop never rehearses (and still runs
+    the policy). At the policy's own 50 Hz: at 200 Hz a 50 Hz student may trip a safety limit, which is not this
+    test's subject."""
     policy, warmed = counting_shipped_policy(go2)
-    _, probe = walk(go2, policy, warm_s=3e-3, rate_hz=200.0, duration=1.2)
-    assert walk_ticks_of(probe) > 20 and not warmed
+    loop, probe = walk(go2, policy, warm_s=11e-3, duration=2.0)
+    assert walk_ticks_of(probe) > 50 and not warmed and loop.fault is None
 
 
 def test_a_policy_without_warm_is_never_run_twice(go2):
