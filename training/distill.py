@@ -527,13 +527,14 @@ def dagger(
     env_overrides: dict | None = None,
     damped: dict[str, tuple[str, float]] | None = None,
     calibrate: dict[str, str] | None = None,
+    history: list[dict] | None = None,
 ) -> tuple[nn.Module, list[RobotData]]:
     """Student acts, teachers label, aggregate, retrain; ``rounds`` times. Retraining runs on ``device``; the
     rollouts on ``engine`` / ``sim_device`` (None: each teacher's config), student and teachers acting on the CPU;
     ``env_overrides`` is laid over every teacher's env config for the rollouts (e.g. a damping range); ``damped``:
     {robot: (checkpoint, D)}, a second teacher for that robot's states at joint damping >= D; ``calibrate``:
     {robot: reference}, those teachers' commands calibrated across the damping their rollouts draw (both
-    ``load_labeller``)."""
+    ``load_labeller``); ``history``: each retraining epoch's record is appended to it, with its ``dagger_round``."""
     from unilegs.training.presets import deep_merge
 
     data = {d.robot: d for d in datasets}
@@ -553,7 +554,7 @@ def dagger(
             )
             data[robot] = data[robot].extend(new)
         log(f"dagger round {r + 1}: {sum(len(d.obs) for d in data.values())} pairs")
-        model = distill(
+        res = distill(
             list(data.values()),
             model=model,
             epochs=epochs,
@@ -563,7 +564,10 @@ def dagger(
             descriptor_noise=descriptor_noise,
             log=log,
             device=device,
-        ).model
+        )
+        model = res.model
+        if history is not None:
+            history.extend({**h, "dagger_round": r + 1} for h in res.history)
     return model, list(data.values())
 
 

@@ -363,7 +363,7 @@ def student_main(args) -> int:
             return 2
     p = DISTILL_PRESETS[args.preset]
     epochs, lr = args.epochs or p.epochs, args.lr or p.lr
-    model, history, best_val, seconds = None, [], float("nan"), 0.0
+    model, history, best_val, seconds, which = None, [], float("nan"), 0.0, "offline"  # which: what best_val is of
     if args.init:
         try:
             model, meta = load_student(args.init)
@@ -401,6 +401,7 @@ def student_main(args) -> int:
     if args.dagger:
         teachers = find_teachers(args.teachers, args.teacher, [d.robot for d in datasets])
         t0 = time.perf_counter()
+        dagger_history: list[dict] = []
         rounds = args.dagger_rounds or p.dagger_rounds
         envs, dagger_epochs = args.dagger_envs or p.collect_envs, args.dagger_epochs or max(2, epochs // 4)
         model, datasets = dagger(
@@ -421,8 +422,13 @@ def student_main(args) -> int:
             env_overrides=rollout_over,
             damped=damped,
             calibrate=calibrate,
+            history=dagger_history,
         )
         seconds += time.perf_counter() - t0
+        # the saved model is the last round's best-validation one: its figure, not --init's offline one
+        history = history + dagger_history
+        best_val = min(h["val_mse"] for h in dagger_history if h["dagger_round"] == rounds)
+        which = f"DAgger round {rounds}"
     out = Path(args.out or f"runs/distill/{args.kind}{'_dagger' if args.dagger else ''}.pt")
     out.parent.mkdir(parents=True, exist_ok=True)
     save_student(
@@ -440,7 +446,7 @@ def student_main(args) -> int:
             "calibrate_commands": calibrate,
         },
     )
-    print(f"unilegs-train student: wrote {out} (best offline val mse {best_val:.5f}, {seconds:.0f} s)")
+    print(f"unilegs-train student: wrote {out} (best val mse {best_val:.5f}, {which}, {seconds:.0f} s)")
     return 0
 
 

@@ -341,6 +341,13 @@ def test_student_cli_dagger_rounds_aggregate_teacher_labels(tmp_path, tiny_data,
     assert damping_used == [[1.5, 2.0]] * (2 * len(tiny_data))  # --dagger-set over every teacher's own config
     _, meta = load_student(dag)
     assert meta["dagger"] is True and meta["init"] == str(out)
+    # the checkpoint keeps each round's epochs after --init's, and its best_val_mse is the saved model's own
+    _, init_meta = load_student(out)
+    rounds = [h.get("dagger_round") for h in meta["history"]]
+    assert rounds == [None] * len(init_meta["history"]) + [1] * 3 + [2] * 3
+    last = min(h["val_mse"] for h in meta["history"] if h.get("dagger_round") == 2)
+    assert meta["best_val_mse"] == last != init_meta["best_val_mse"]
+    assert f"best val mse {last:.5f}, DAgger round 2" in log
     assert meta["dagger_env_overrides"] == {"randomization": {"joint_damping": {"range": [1.5, 2.0]}}}
     bad = ["student", "--kind", "mlp", "--data", str(tmp_path), "--dagger", "--out", str(tmp_path / "x.pt")]
     assert train_main([*bad, "--dagger-set", "randomization.joint_dampign.range=[1, 2]"]) == 2
