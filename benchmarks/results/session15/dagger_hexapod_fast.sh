@@ -9,18 +9,9 @@
 #   preset's 1e-3); INIT=S.pt starts from S.pt instead of models/students/KIND_dagger.pt (since session 16 that
 #   is hex28 itself; session 14's: git show 5d8df17:models/students/KIND_dagger.pt > S.pt)
 set -uo pipefail
-source benchmarks/results/session10_yaw/teachers.sh
-out=runs/s15
+source benchmarks/results/session15/common.sh
 kind=${1:-transformer} epochs=${2:-4} tag=${3:-hexfast}
-mkdir -p $out
-data=runs/s14/data_cal_a1cmd  # session 14's collection, made here as session 14 made it when it is missing
-if [ ! -f $data/octopod.npz ]; then
-  unilegs-train collect --preset cpu --out $data --teachers runs/s10/no_teachers \
-    --teacher a1=models/teachers/a1-agile/model_1216.pt --teacher aliengo=models/teachers/aliengo/model_1399.pt \
-    --teacher anymal=models/teachers/anymal-robust/model_2921.pt \
-    --teacher hexapod=models/teachers/hexapod/model_799.pt --teacher octopod=models/teachers/octopod/model_799.pt \
-    --calibrate-commands nominal --calibrate-commands a1=command > $out/collect.log 2>&1
-fi
+ensure_collection
 if [ "$kind" = transformer ]; then short=tf; else short=mlp; fi
 name=${short}_$tag pt=$out/${short}_$tag.pt
 echo "== $(date -u +%T) dagger ($name)" | tee -a $out/steps.log

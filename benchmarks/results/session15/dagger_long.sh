@@ -6,14 +6,8 @@
 # and epochs as round 2; then the Go2 rollouts.
 #   usage: bash dagger_long.sh transformer|mlp [ENVS] [EPOCHS]   -> runs/s15/{tf,mlp}_r3_n$ENVS.pt, rollouts, logs
 set -uo pipefail
-source benchmarks/results/session10_yaw/teachers.sh
-out=runs/s15
+source benchmarks/results/session15/common.sh
 kind=${1:-transformer} envs=${2:-32} epochs=${3:-6}
-cal=(--calibrate-commands nominal --calibrate-commands a1=command)
-T=(--teachers runs/s10/no_teachers --teacher a1=models/teachers/a1-agile/model_1216.pt
-   --teacher aliengo=models/teachers/aliengo/model_1399.pt --teacher anymal=models/teachers/anymal-robust/model_2921.pt
-   --teacher hexapod=models/teachers/hexapod/model_799.pt --teacher octopod=models/teachers/octopod/model_799.pt)
-data=runs/s14/data_cal_a1cmd
 if [ "$kind" = transformer ]; then short=tf; else short=mlp; fi
 name=${short}_r3_n$envs pt=$out/${short}_r3_n$envs.pt
 echo "== $(date -u +%T) dagger ($name)" | tee -a $out/steps.log
