@@ -51,13 +51,19 @@ def _openmp_settings(**chosen: str) -> str:
     return run.stderr
 
 
-def test_torch_loads_with_openmp_workers_that_sleep_unless_the_user_chose():
+def test_torch_loads_with_openmp_workers_that_spin_briefly_then_sleep_unless_the_user_chose():
+    from unilegs.training import OPENMP_SPINCOUNT
+
     default = _openmp_settings()
     if "GOMP_SPINCOUNT" not in default:  # a torch build on another OpenMP runtime than GNU libgomp
         pytest.skip("torch's OpenMP is not libgomp: its settings report differs")
-    assert "GOMP_SPINCOUNT = '0'" in default  # PASSIVE: no spinning after an op (the default: 300000)
-    active = _openmp_settings(OMP_WAIT_POLICY="ACTIVE")
-    assert "OMP_WAIT_POLICY = 'ACTIVE'" in active and "GOMP_SPINCOUNT = '0'" not in active
+    # passive, with a short spin: libgomp's own default is 300000 rounds, PASSIVE alone 0
+    assert "OMP_WAIT_POLICY = 'PASSIVE'" in default and f"GOMP_SPINCOUNT = '{OPENMP_SPINCOUNT}'" in default
+    assert 0 < OPENMP_SPINCOUNT < 300000
+    active = _openmp_settings(OMP_WAIT_POLICY="ACTIVE")  # the user's policy, and libgomp's spin for it, untouched
+    assert "OMP_WAIT_POLICY = 'ACTIVE'" in active and f"GOMP_SPINCOUNT = '{OPENMP_SPINCOUNT}'" not in active
+    spin = _openmp_settings(GOMP_SPINCOUNT="123")  # the user's spin count wins
+    assert "GOMP_SPINCOUNT = '123'" in spin
 
 
 def _refusal(capsys, argv: list[str], tmp_path) -> str:
