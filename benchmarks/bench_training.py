@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-# unilegs.training before torch: it sets torch's OpenMP wait policy, which OpenMP reads when torch loads
+# unilegs.training before torch: it sets torch's OpenMP wait policy and spin count, read when torch loads
 from unilegs.robot import load_robot
 from unilegs.training.env import LocomotionEnv
 from unilegs.training.presets import load_config

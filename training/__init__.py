@@ -3,13 +3,11 @@ PPO teachers, evaluation, students and distillation. Imports ``unilegs`` only; n
 
 import os
 
-# Training runs torch (OpenMP) and MuJoCo's batch threads by turns on the same cores. With the default wait policy
-# torch's OpenMP workers spin for ~300,000 rounds after every op and take the cores from MuJoCo's threads; with no
-# spin at all (PASSIVE alone) every small op of act and of the PPO update pays a futex wake-up instead (the fused
-# Adam step: 0.8 ms on 2 threads vs 0.12 ms on 1). A short spin (GNU libgomp's GOMP_SPINCOUNT) keeps a worker awake
-# across one op's gap to the next, and asleep while MuJoCo steps. OpenMP reads these once, when torch loads: they act
-# only if ``unilegs.training`` is imported before torch (as every ``unilegs-*`` command does); a wait policy or spin
-# count the user set wins.
+# torch (OpenMP) and MuJoCo's threads take turns on the same cores. libgomp's default spin (300,000 rounds after
+# each op) takes the cores from MuJoCo; PASSIVE alone (no spin) makes every small torch op pay a futex wake-up.
+# PASSIVE with a short spin does neither. OpenMP reads this once, when torch loads: import ``unilegs.training``
+# first, as every ``unilegs-*`` command does. A user's OMP_WAIT_POLICY leaves both alone;
+# a user's GOMP_SPINCOUNT is kept (PASSIVE is still added, which changes only the spin of oversubscribed threads).
 OPENMP_SPINCOUNT = 3000
 if "OMP_WAIT_POLICY" not in os.environ:
     os.environ["OMP_WAIT_POLICY"] = "PASSIVE"

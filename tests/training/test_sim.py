@@ -1,6 +1,6 @@
 """The engine switch without the warp extra: the default engine is ``mujoco.batch`` itself, importing UniLegs never
 imports Warp, a choice this installation cannot run is one line and exit code 2 before anything is built, and
-torch's OpenMP threads sleep (not spin) between ops, so they leave the cores to MuJoCo's threads."""
+torch's OpenMP threads spin only briefly after an op, then sleep, so they leave the cores to MuJoCo's threads."""
 
 from __future__ import annotations
 
@@ -57,11 +57,10 @@ def test_torch_loads_with_openmp_workers_that_spin_briefly_then_sleep_unless_the
     default = _openmp_settings()
     if "GOMP_SPINCOUNT" not in default:  # a torch build on another OpenMP runtime than GNU libgomp
         pytest.skip("torch's OpenMP is not libgomp: its settings report differs")
-    # passive, with a short spin: libgomp's own default is 300000 rounds, PASSIVE alone 0
-    assert "OMP_WAIT_POLICY = 'PASSIVE'" in default and f"GOMP_SPINCOUNT = '{OPENMP_SPINCOUNT}'" in default
-    assert 0 < OPENMP_SPINCOUNT < 300000
-    active = _openmp_settings(OMP_WAIT_POLICY="ACTIVE")  # the user's policy, and libgomp's spin for it, untouched
-    assert "OMP_WAIT_POLICY = 'ACTIVE'" in active and f"GOMP_SPINCOUNT = '{OPENMP_SPINCOUNT}'" not in active
+    # a short spin: libgomp's own default is 300000 rounds, PASSIVE alone 0
+    assert f"GOMP_SPINCOUNT = '{OPENMP_SPINCOUNT}'" in default
+    active = _openmp_settings(OMP_WAIT_POLICY="ACTIVE")  # the user's policy, with libgomp's own spin for it
+    assert "OMP_WAIT_POLICY = 'ACTIVE'" in active and "GOMP_SPINCOUNT = '30000000000'" in active
     spin = _openmp_settings(GOMP_SPINCOUNT="123")  # the user's spin count wins
     assert "GOMP_SPINCOUNT = '123'" in spin
 
