@@ -7,8 +7,8 @@ import sys
 
 import numpy as np
 
-ROWS = ["a1", "aliengo", "anymal", "hexapod", "octopod"]
-NAMES = {"a1": "A1", "aliengo": "Aliengo", "anymal": "ANYmal", "hexapod": "6-legged", "octopod": "8-legged"}
+from unilegs.training.distill import ROBOT_NAMES as NAMES
+from unilegs.training.distill import TRAIN_ROBOTS as ROWS
 
 
 def cells(path: str, tf: str, mlp: str) -> dict[str, str]:
@@ -25,7 +25,7 @@ def cells(path: str, tf: str, mlp: str) -> dict[str, str]:
         return f"{mark}{a:.3f}{mark} / {b:.3f}{fell}"
 
     out = {NAMES[r]: pair([r]) for r in ROWS}
-    out["average, training"] = pair(ROWS)
+    out["average, training"] = pair(list(ROWS))
     out["A1 held-out average"] = pair(held)
     out["Go2 builtin"] = pair(["go2"])
     out["Go2 Menagerie"] = pair(["go2@menagerie"])
