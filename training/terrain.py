@@ -11,7 +11,7 @@ height 0 on its border, so neighbouring tiles join without a step. Tile types:
 * ``flat``; ``slope_up`` / ``slope_down``: a pyramid rising / falling towards the platform at 5..25 deg;
 * ``stairs_up`` / ``stairs_down``: pyramid stairs, step height 0.1..0.3 x leg length;
 * ``rough``: uniform noise on a 0.1 m lattice;
-* ``gaps``: a ring-shaped ditch of width 0.1..0.6 x leg around the platform.
+* ``gaps``: a ring-shaped ditch of width 0.1..0.8 x leg around the platform (its opening at the ground, to one cell).
 
 Curriculum (legged_gym's rule): at an env's reset, it moves one level up if it walked farther than half a tile, down
 if it fell or walked less than half of its commanded distance; past the top level it restarts on a random level.
@@ -58,9 +58,13 @@ def make_tile(kind: str, d: float, n: int, cfg: dict, leg_length: float, rng: np
         h[r < plat] = 0.0
         return h
     if kind == "gaps":
-        width = _lerp(cfg["gap_width"], d) * leg_length
+        # The surface between two height-field vertices is linear, so k sunken vertices open a ditch (k + 1) cells
+        # wide at the ground, where a foot falls in: k is chosen for that opening to be the width. (Sinking every
+        # vertex within the width opened one cell more: a 4 cm crack was a 10 cm notch that trapped feet.)
+        cell = size / n
+        k = max(0, round(_lerp(cfg["gap_width"], d) * leg_length / cell) - 1)
         h = np.zeros((n, n))
-        h[(r >= plat) & (r < plat + width)] = -float(cfg["gap_depth"])
+        h[(r >= plat) & (r < plat + k * cell)] = -float(cfg["gap_depth"])
         return h
     raise ValueError(f"unknown terrain tile type {kind!r}; types: {', '.join(TILE_TYPES)}")
 

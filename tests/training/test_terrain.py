@@ -176,6 +176,23 @@ def test_fixed_difficulty_tiles_match_the_stated_sizes():
     np.testing.assert_allclose(steps, [DIFFICULTY["medium"]["step_height_leg"] * leg], atol=1e-6)
     gaps = fixed_difficulty(tcfg(kind="gaps"), "medium", leg)
     tile = make_tile("gaps", 0.7, 80, gaps, leg, np.random.default_rng(0))
-    ditch_cols = np.flatnonzero(tile[40] < 0)  # one row through the centre: the ditch on each side
-    width = (ditch_cols[ditch_cols > 40].size) * gaps["tile_size"] / 80
-    assert abs(width - 0.30) <= gaps["tile_size"] / 80 + 1e-9
+    assert _gap_opening(tile, gaps["tile_size"] / 80) == pytest.approx(0.30)
+
+
+def _gap_opening(tile: np.ndarray, cell: float) -> float:
+    """The width of the ditch at the ground along the tile's middle row, right of the centre: from the last vertex at
+    ground height to the next one (the surface between two vertices is linear, so a foot falls in anywhere between)."""
+    row = tile[tile.shape[0] // 2, tile.shape[1] // 2 :]
+    sunk = np.flatnonzero(row < 0)
+    return 0.0 if sunk.size == 0 else (sunk.size + 1) * cell
+
+
+@pytest.mark.parametrize("width", [0.03, 0.05, 0.10, 0.15, 0.30, 0.45])
+def test_gap_opening_at_the_ground_is_the_stated_width(width: float) -> None:
+    """The smallest ditch (one sunken vertex) opens two cells, so a narrower crack is no ditch, not a notch twice its
+    width that a foot wedges into."""
+    cell, leg = 0.05, 0.4
+    cfg = tcfg(kind="gaps") | {"gap_width": [width / leg] * 2}
+    tile = make_tile("gaps", 0.5, 80, cfg, leg, np.random.default_rng(0))  # 4 m at 0.05 m
+    expected = 0.0 if width < 1.5 * cell else width
+    assert _gap_opening(tile, cell) == pytest.approx(expected, abs=cell / 2)
