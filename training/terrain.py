@@ -11,10 +11,11 @@ height 0 on its border, so neighbouring tiles join without a step. Tile types:
 * ``flat``; ``slope_up`` / ``slope_down``: a pyramid rising / falling towards the platform at 5..25 deg;
 * ``stairs_up`` / ``stairs_down``: pyramid stairs, step height 0.1..0.3 x leg length;
 * ``rough``: uniform noise on a 0.1 m lattice;
-* ``gaps``: a ring-shaped ditch of width 0.1..0.8 x leg around the platform (its opening at the ground, to one cell).
+* ``gaps``: a ring-shaped ditch of width 0.1..0.8 x leg around the platform (its opening at the ground, to a cell).
 
-Curriculum (legged_gym's rule): at an env's reset, it moves one level up if it walked farther than half a tile, down
-if it fell or walked less than half of its commanded distance; past the top level it restarts on a random level.
+Curriculum (legged_gym's rule, with progress along the commands for distance walked; ``Curriculum.update``): at an
+env's reset it moves one level up after an episode that walked its commands without a fall, down after a fall or one
+that walked too little of them; past the top level it restarts on a random level.
 """
 
 from __future__ import annotations
