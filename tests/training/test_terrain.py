@@ -9,7 +9,7 @@ import pytest
 from unilegs.mjcf import build_model
 from unilegs.robot import load_robot
 from unilegs.training.presets import load_config
-from unilegs.training.terrain import Curriculum, build_terrain, column_types, make_tile
+from unilegs.training.terrain import DIFFICULTY, Curriculum, build_terrain, column_types, fixed_difficulty, make_tile
 
 
 def tcfg(**over):
@@ -166,8 +166,6 @@ def test_env_measures_progress_along_the_commands():
 
 
 def test_fixed_difficulty_tiles_match_the_stated_sizes():
-    from unilegs.training.terrain import DIFFICULTY, fixed_difficulty
-
     leg = 0.426
     cfg = fixed_difficulty(tcfg(kind="stairs_up"), "medium", leg)
     grid = build_terrain(cfg, leg, np.random.default_rng(0))
@@ -181,7 +179,8 @@ def test_fixed_difficulty_tiles_match_the_stated_sizes():
 
 def _gap_opening(tile: np.ndarray, cell: float) -> float:
     """The width of the ditch at the ground along the tile's middle row, right of the centre: from the last vertex at
-    ground height to the next one (the surface between two vertices is linear, so a foot falls in anywhere between)."""
+    ground height to the next vertex at ground height (the surface between two vertices is linear, so a foot falls in
+    anywhere between)."""
     row = tile[tile.shape[0] // 2, tile.shape[1] // 2 :]
     sunk = np.flatnonzero(row < 0)
     return 0.0 if sunk.size == 0 else (sunk.size + 1) * cell
@@ -196,3 +195,15 @@ def test_gap_opening_at_the_ground_is_the_stated_width(width: float) -> None:
     tile = make_tile("gaps", 0.5, 80, cfg, leg, np.random.default_rng(0))  # 4 m at 0.05 m
     expected = 0.0 if width < 1.5 * cell else width
     assert _gap_opening(tile, cell) == pytest.approx(expected, abs=cell / 2)
+
+
+def test_gap_opening_on_the_built_ground() -> None:
+    """The same width measured on the simulated ground itself: the length of a line out of the platform, sampled every
+    millimetre, over which the built height field is below ground level."""
+    leg = 0.426
+    cfg = fixed_difficulty(tcfg(kind="gaps"), "medium", leg)
+    grid = build_terrain(cfg, leg, np.random.default_rng(0))
+    cx, cy = grid.centers[1, 2]
+    x = cx + np.arange(0.0, cfg["tile_size"] / 2, 0.001)
+    below = grid.height_at(x, np.full_like(x, cy)) < -1e-9
+    assert below.sum() * 0.001 == pytest.approx(DIFFICULTY["medium"]["gap_width_m"], abs=0.002)

@@ -9,7 +9,9 @@ for d in models/teachers/*/; do
   robot=$(echo "$n" | cut -d- -f1); ckpt=$(ls "$d"/model_*.pt)
   unilegs-eval teacher --robot "$robot" --checkpoint "$ckpt" --episodes 8 --terrain mixed --difficulty medium \
     --json "$d/eval_mixed_medium.json" > /dev/null
-  git show "22dd4d3:models/teachers/$n/eval_mixed_medium.json" | python -c "
+  old="22dd4d3:models/teachers/$n/eval_mixed_medium.json"
+  git cat-file -e "$old" 2>/dev/null || { echo "| $n | (trained after the fix) |"; continue; }
+  git show "$old" | python -c "
 import json, sys
 old, new = json.load(sys.stdin), json.load(open('$d/eval_mixed_medium.json'))
 cell = lambda r: f\"{r['tracking']:.4f} / {r['fall_rate']:.3f} ({round(r['fall_rate'] * r['episodes'])} of {r['episodes']})\"
