@@ -1,6 +1,6 @@
 # Sourced by this folder's scripts: the output folder, Menagerie, and the teacher sets of session 10's candidates.
 out=runs/s10
-export MENAGERIE_ROOT=/work/shared/menagerie
+export MENAGERIE_ROOT=${MENAGERIE_ROOT:-/work/shared/menagerie}
 yaw=$(ls models/teachers/a1-yaw/model_*.pt)
 # the other four training robots' teachers, as shipped (session 9)
 T4=(--teacher aliengo=models/teachers/aliengo/model_1399.pt --teacher anymal=models/teachers/anymal-robust/model_2921.pt
