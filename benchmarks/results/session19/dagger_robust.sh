@@ -8,15 +8,8 @@
 # row, the shipped table's normalisers).
 #   usage (from the repository root): bash benchmarks/results/session19/dagger_robust.sh [EPOCHS]   -> runs/s19/{tf,mlp}_robust.pt, rollouts, runs/s19/table3_robust_*.{md,json,png,log}
 set -uo pipefail
-source benchmarks/results/session15/common.sh
+source benchmarks/results/session19/common.sh
 epochs=${1:-3}
-s19=runs/s19
-mkdir -p $s19
-R=(--teachers runs/s10/no_teachers --teacher a1=models/teachers/a1-agile/model_1216.pt
-   --teacher aliengo=models/teachers/aliengo/model_1399.pt
-   --teacher anymal=models/teachers/anymal-robust/model_2921.pt
-   --teacher hexapod=models/teachers/hexapod-family2/model_6301.pt
-   --teacher octopod=models/teachers/octopod/model_799.pt)
 ensure_collection
 for kind in transformer mlp; do
   if [ "$kind" = transformer ]; then short=tf; else short=mlp; fi

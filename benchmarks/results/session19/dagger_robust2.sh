@@ -7,15 +7,9 @@
 #   usage (from the repository root): bash benchmarks/results/session19/dagger_robust2.sh [EPOCHS]   -> runs/s19/data_robust, runs/s19/{tf,mlp}_robust2.pt, rollouts, tables
 #   FROM=robust2 TAG=robust3 SEED=61 bash benchmarks/results/session19/dagger_robust2.sh: the next round, from runs/s19/{tf,mlp}_robust2.pt
 set -uo pipefail
-source benchmarks/results/session15/common.sh
+source benchmarks/results/session19/common.sh
 epochs=${1:-3} tag=${TAG:-robust2} seed=${SEED:-59}
-s19=runs/s19 data19=runs/s19/data_robust
-mkdir -p $s19
-R=(--teachers runs/s10/no_teachers --teacher a1=models/teachers/a1-agile/model_1216.pt
-   --teacher aliengo=models/teachers/aliengo/model_1399.pt
-   --teacher anymal=models/teachers/anymal-robust/model_2921.pt
-   --teacher hexapod=models/teachers/hexapod-family2/model_6301.pt
-   --teacher octopod=models/teachers/octopod/model_799.pt)
+data19=runs/s19/data_robust
 if [ ! -f $data19/octopod.npz ]; then
   echo "== $(date -u +%T) collect" | tee -a $s19/steps.log
   unilegs-train collect --preset cpu --out $data19 "${R[@]}" "${cal[@]}" > $s19/collect_robust.log 2>&1 || { echo "collect failed: $s19/collect_robust.log" >&2; exit 1; }
