@@ -1,5 +1,6 @@
 """A teacher's flat tracking per command at several leg-joint dampings (the description's damping replaced on every
-joint; nominal otherwise: no latency, armature, frictionloss or randomisation), 8 episodes a command, seed 0.
+joint; the description's armature and frictionloss kept, no latency or randomisation), 8 episodes a command,
+seed 0.
     python damping_probe.py ROBOT D1,D2,... CHECKPOINT ...   -> one line per checkpoint and damping"""
 
 import dataclasses
