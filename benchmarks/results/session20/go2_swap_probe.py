@@ -19,7 +19,12 @@ LEG = {
     "leg masses": ("hip_mass", "thigh_mass", "calf_mass", "foot_mass"),
     "foot radius": ("foot_radius",),
 }
-JOINT = {"default pose": ("default",), "joint and action ranges": ("lower", "upper", "action_lower", "action_upper")}
+JOINT = {
+    "default pose": ("default",),
+    "joint and action ranges": ("lower", "upper", "action_lower", "action_upper"),
+    "joint dynamics": ("damping", "frictionloss", "armature"),
+    "velocity limits": ("velocity_limit",),
+}
 
 
 def swap(go2, a1, robot=(), leg=(), joint=()):
