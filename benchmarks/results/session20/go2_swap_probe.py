@@ -6,6 +6,8 @@
 import dataclasses
 import sys
 
+from describe import map_joints
+
 from unilegs.robot import load_robot
 from unilegs.training.distill import student_act_fn
 from unilegs.training.evaluate import evaluate_policy
@@ -28,14 +30,11 @@ JOINT = {
 
 
 def swap(go2, a1, robot=(), leg=(), joint=()):
-    legs = []
-    for lg, la in zip(go2.legs, a1.legs, strict=True):
-        joints = tuple(
-            dataclasses.replace(jg, **{f: getattr(ja, f) for f in joint})
-            for jg, ja in zip(lg.joints, la.joints, strict=True)
-        )
-        legs.append(dataclasses.replace(lg, joints=joints, **{f: getattr(la, f) for f in leg}))
-    return dataclasses.replace(go2, legs=tuple(legs), **{f: getattr(a1, f) for f in robot})
+    out = map_joints(go2, lambda i, k, j: {f: getattr(a1.legs[i].joints[k], f) for f in joint})
+    legs = tuple(
+        dataclasses.replace(lg, **{f: getattr(la, f) for f in leg}) for lg, la in zip(out.legs, a1.legs, strict=True)
+    )
+    return dataclasses.replace(out, legs=legs, **{f: getattr(a1, f) for f in robot})
 
 
 vx, students = float(sys.argv[1]), [(s, load_student(s)[0]) for s in sys.argv[2:]]
